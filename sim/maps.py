@@ -306,8 +306,18 @@ def load(path: str | os.PathLike, limits: MapLimits = MapLimits()) -> Map | Scen
 
 
 def dumps(spec: Map) -> str:
-    """Canonical JSON text of a map or scenario (stable: regenerated files compare equal)."""
-    return json.dumps(spec.to_dict(), indent=1) + "\n"
+    """Canonical JSON text of a map or scenario: one field, obstacle or group per line.
+
+    Stable, so regenerated files compare equal byte for byte, and diff-friendly.
+    """
+    lines = []
+    for key, value in spec.to_dict().items():
+        if isinstance(value, list) and value:
+            items = ",\n".join(f"  {json.dumps(v)}" for v in value)
+            lines.append(f' {json.dumps(key)}: [\n{items}\n ]')
+        else:
+            lines.append(f" {json.dumps(key)}: {json.dumps(value)}")
+    return "{\n" + ",\n".join(lines) + "\n}\n"
 
 
 def save(spec: Map, path: str | os.PathLike) -> None:

@@ -81,6 +81,13 @@ def _radius(value: str) -> float:
     return r
 
 
+def _positive(value: str) -> int:
+    n = int(value)
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
+    return n
+
+
 def cmd_info(args: argparse.Namespace) -> int:
     from sim.blocks import BlockGrid, CellType
     from sim.maps import MapError, Scenario, load
@@ -167,6 +174,98 @@ def cmd_generate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _policy_factory(spec: str):
+    """``baseline`` | ``expert`` (learned models come with the GRNN issue). Returns (name, factory)."""
+    from sim.rules import BaselinePolicy, ExpertPolicy
+
+    name, _, target = spec.partition("=")
+    target = target or name
+    known = {"baseline": BaselinePolicy, "expert": ExpertPolicy}
+    if target not in known:
+        raise argparse.ArgumentTypeError(f"unknown policy {target!r} (known: {', '.join(known)})")
+    return name, known[target]
+
+
+def _scenario_or_exit(path: str):
+    from sim.maps import MapError, Scenario, load
+
+    try:
+        spec = load(path)
+    except MapError as err:
+        print(f"error {path}: {err}", file=sys.stderr)
+        raise SystemExit(EXIT_INVALID) from None
+    if not isinstance(spec, Scenario):
+        print(f"error {path}: a map without groups cannot be simulated (add \"groups\")", file=sys.stderr)
+        raise SystemExit(EXIT_INVALID)
+    return spec
+
+
+def _fmt_stat(values) -> str:
+    import numpy as np
+
+    a = np.asarray(values, dtype=np.float64)
+    return f"{np.nanmean(a):.3f} ± {np.nanstd(a):.3f}"
+
+
+def cmd_simulate(args: argparse.Namespace) -> int:
+    import time
+
+    import numpy as np
+
+    from sim.episode import EpisodeConfig, rollout
+    from sim.world import World
+
+    spec = _scenario_or_exit(args.scenario)
+    name, factory = _policy_factory(args.policy)
+    world = World.for_scenario(spec)
+    start = time.perf_counter()
+    result = rollout(world, spec, factory(world), seeds=[args.seed + k for k in range(args.runs)],
+                     config=EpisodeConfig(record=bool(args.trajectory)))
+    wall = time.perf_counter() - start
+    rows = [m.as_dict() | {"seed": args.seed + k} for k, m in enumerate(result.metrics)]
+    if args.trajectory:
+        t = result.trajectory
+        np.savez_compressed(args.trajectory, positions=t.positions.astype(np.float32), alive=t.alive, group=t.group,
+                            scenario=json.dumps(spec.to_dict()), policy=name, seeds=np.array([r["seed"] for r in rows]))
+    if args.json:
+        print(json.dumps({"scenario": spec.name, "policy": name, "runs": rows, "wall_s": wall}, indent=1))
+        return 0
+    print(f"{spec.name} with {name}: {args.runs} run(s), {spec.horizon} steps, {wall:.2f} s")
+    print("seed  R_0    R_∞    delivered  stuck  collisions  min sep")
+    for r in rows:
+        print(f"{r['seed']:<5} {r['R0']:.3f}  {r['Rinf']:.3f}  {r['delivered']:>9}  {r['stuck']:>5}  "
+              f"{r['collisions']:>10}  {r['min_separation']:.3f}")
+    print(f"mean  R_0 {_fmt_stat([r['R0'] for r in rows])}, R_∞ {_fmt_stat([r['Rinf'] for r in rows])}, "
+          f"delivered {_fmt_stat([r['delivered'] for r in rows])}, stuck {_fmt_stat([r['stuck'] for r in rows])}")
+    if args.trajectory:
+        print(f"trajectory written to {args.trajectory}")
+    return 0
+
+
+def cmd_evaluate(args: argparse.Namespace) -> int:
+    from sim.evaluate import evaluate, table
+    from sim.maps import Scenario
+
+    files = _files([args.scenarios])
+    scenarios = [_scenario_or_exit(str(f)) for f in files]
+    if not scenarios:
+        print(f"error {args.scenarios}: no scenario files", file=sys.stderr)
+        return EXIT_INVALID
+    policies = dict(_policy_factory(p) for p in args.policies.split(","))
+
+    def progress(policy: str, scenario: str) -> None:
+        if not args.quiet:
+            print(f"  {policy}: {scenario}", file=sys.stderr, flush=True)
+
+    results = evaluate([s for s in scenarios if isinstance(s, Scenario)], policies, runs=args.runs,
+                       seed=args.seed, progress=progress)
+    results["scenario_dir"] = args.scenarios
+    print(table(results))
+    if args.json:
+        Path(args.json).write_text(json.dumps(results, indent=1))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="traffic-rules", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -197,12 +296,35 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--prefix", help="scenario name prefix (default: the output folder's name)")
     p.add_argument("--force", action="store_true", help="overwrite files that differ")
     p.set_defaults(run=cmd_generate)
+
+    p = sub.add_parser("simulate", help="run a scenario with a policy and print the metrics")
+    p.add_argument("scenario")
+    p.add_argument("--policy", default="baseline", help="baseline | expert")
+    p.add_argument("--runs", type=_positive, default=1, help="seeded runs, simulated as one batch")
+    p.add_argument("--seed", type=int, default=0, help="run k uses seed + k")
+    p.add_argument("--trajectory", help="write positions per step to this .npz for playback")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(run=cmd_simulate)
+
+    p = sub.add_parser("evaluate", help="Table I: policies on a scenario set, mean ± std over scenarios × runs")
+    p.add_argument("--scenarios", required=True, help="folder of scenario files")
+    p.add_argument("--policies", default="baseline,expert", help="comma-separated; NAME=TARGET names a policy")
+    p.add_argument("--runs", type=_positive, default=10)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--json", metavar="OUT", help="write all results as JSON to OUT")
+    p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    p.set_defaults(run=cmd_evaluate)
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
-    return args.run(args)
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.run(args)
+    except argparse.ArgumentTypeError as err:
+        parser.error(str(err))  # exits 2 with the usage line
+
 
 
 if __name__ == "__main__":

@@ -1,0 +1,237 @@
+"""Episodes (paper §V-A, DESIGN §7): seed agents at group starts, step, delete on arrival, measure.
+
+One call runs ``E`` environments of the same scenario as one batched simulation; environment
+``e`` draws all its randomness (spawn jitter and the order in which groups try to spawn) from
+``seeds[e]`` alone, so a run is reproducible bit for bit and does not depend on what else is in
+the batch. :func:`rollout` is the one loop that evaluation, imitation learning and evolution
+strategies share; per-step observers are hooks, not code inside the loop.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+
+from sim.crowd import CrowdState, NavigatorConfig, Simulator
+from sim.maps import Scenario
+from sim.metrics import EpisodeMetrics, eligible, fraction_of_travel, soft_min
+from sim.world import World
+
+
+@dataclass(frozen=True, kw_only=True)
+class EpisodeConfig:
+    """Episode settings that a scenario file does not carry.
+
+    Attributes:
+        spawn_jitter: half-width of the uniform offset added to a group's start at each spawn, so
+            that runs with different seeds differ (a jittered spot too close to a wall falls back
+            to the start itself, which validation keeps clear).
+        stuck_window: an agent alive at the end is stuck when it has not come ``progress``
+            blocks closer to its goal within this many steps (DESIGN §8: 100).
+        progress: see ``stuck_window``.
+        check_every: steps between shortest-distance checks for the stuck count.
+        record: keep positions per step for playback.
+    """
+
+    spawn_jitter: float = 0.1
+    stuck_window: int = 100
+    progress: float = 0.1
+    check_every: int = 10
+    record: bool = False
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """Positions per step for playback. Shapes: positions [T+1, E, N, 2], alive/group [T+1, E, N]."""
+
+    positions: np.ndarray
+    alive: np.ndarray
+    group: np.ndarray
+
+
+@dataclass(frozen=True)
+class EpisodeResult:
+    metrics: list[EpisodeMetrics]
+    trajectory: Trajectory | None = None
+    agent_f: list[np.ndarray] = field(default_factory=list)  # per env: F of the eligible agents
+
+
+StepHook = Callable[[torch.Tensor, torch.Tensor, torch.Tensor], None]
+
+
+def make_simulator(world: World, scenario: Scenario) -> Simulator:
+    config = NavigatorConfig(radius=scenario.agent.radius, v_max=scenario.agent.v_max)
+    return Simulator(scenario.width, scenario.height, scenario.obstacle_array(), config)
+
+
+def _clearance(points: torch.Tensor, scenario: Scenario) -> torch.Tensor:
+    """Distance from points to the nearest wall or obstacle (0 inside an obstacle).
+
+    Shapes:
+        points: [..., 2] -> [...]
+    """
+    size = torch.tensor([scenario.width, scenario.height], dtype=torch.float64)
+    walls = torch.minimum(points, size - points).amin(-1)
+    rects = torch.as_tensor(scenario.obstacle_array())
+    if not len(rects):
+        return walls
+    q = points.unsqueeze(-2)
+    closest = torch.minimum(torch.maximum(q, rects[:, :2]), rects[:, 2:])
+    return torch.minimum(walls, torch.linalg.vector_norm(q - closest, dim=-1).amin(-1))
+
+
+def _separation(pos: torch.Tensor, alive: torch.Tensor, limit: float) -> tuple[torch.Tensor, torch.Tensor]:
+    """Smallest distance between two alive agents, and the number of pairs closer than ``limit``.
+
+    An independent check of the navigator's guarantee, kept in the loop so that every metric
+    report carries it.
+
+    Shapes:
+        pos: [E, N, 2], alive: [E, N] -> [E], [E]
+    """
+    d = torch.cdist(pos, pos)
+    pair = alive.unsqueeze(2) & alive.unsqueeze(1)
+    pair &= torch.ones(pair.shape[1:], dtype=torch.bool).triu(1)
+    d = torch.where(pair, d, torch.inf)
+    return d.flatten(1).amin(1), (d < limit).flatten(1).sum(1)
+
+
+def rollout(
+    world: World,
+    scenario: Scenario,
+    policy: Callable[[torch.Tensor, torch.Tensor], torch.Tensor],
+    seeds: Sequence[int],
+    config: EpisodeConfig = EpisodeConfig(),
+    simulator: Simulator | None = None,
+    on_step: StepHook | None = None,
+) -> EpisodeResult:
+    """Run one episode per seed, all environments batched.
+
+    Args:
+        world: the scenario's world (its goals are registered here if missing).
+        policy: ``(positions [E, N, 2], goal_ids [E, N]) -> desired velocities [E, N, 2]``.
+        seeds: one seed per environment.
+        on_step: called after each step's policy query with ``(positions, goal_ids, alive)``;
+            imitation learning uses it to collect visited states.
+
+    Returns:
+        Metrics per environment, and the trajectory if ``config.record``.
+    """
+    sim = simulator or make_simulator(world, scenario)
+    n_env, n_slots, horizon = len(seeds), scenario.max_agents, scenario.horizon
+    r, v_max = scenario.agent.radius, scenario.agent.v_max
+    starts = torch.tensor([g.start for g in scenario.groups], dtype=torch.float64)  # [G, 2]
+    goal_ids = world.add_goals(np.array([g.goal for g in scenario.groups], dtype=np.float64))  # [G]
+    goal_blocks = world.block_of(world.goals[goal_ids])  # [G]
+    cap = torch.tensor([g.count or horizon * n_slots for g in scenario.groups])  # [G]
+    n_groups = len(starts)
+
+    # All randomness up front, per environment from its own seed.
+    jitter = torch.empty((n_env, horizon, n_groups, 2), dtype=torch.float64)
+    order = torch.empty((n_env, horizon, n_groups), dtype=torch.long)
+    for e, s in enumerate(seeds):
+        gen = torch.Generator().manual_seed(int(s))
+        jitter[e] = (torch.rand((horizon, n_groups, 2), generator=gen, dtype=torch.float64) * 2 - 1) * config.spawn_jitter
+        order[e] = torch.argsort(torch.rand((horizon, n_groups), generator=gen), dim=-1)
+    spots = starts + jitter  # [E, T, G, 2]
+    clear = _clearance(spots, scenario) >= r
+    spots = torch.where(clear.unsqueeze(-1), spots, starts.expand_as(spots))
+    spot_sd = world.graph.sd(spots, goal_ids.expand(spots.shape[:-1]))  # [E, T, G]
+
+    env = torch.arange(n_env)
+    pos = torch.zeros((n_env, n_slots, 2), dtype=torch.float64)
+    vel = torch.zeros_like(pos)
+    alive = torch.zeros((n_env, n_slots), dtype=torch.bool)
+    group = torch.zeros((n_env, n_slots), dtype=torch.long)
+    birth = torch.zeros((n_env, n_slots), dtype=torch.long)
+    sd0 = torch.ones((n_env, n_slots), dtype=torch.float64)
+    best = torch.zeros_like(sd0)
+    last_progress = torch.zeros_like(birth)
+    spawned = torch.zeros((n_env, n_groups), dtype=torch.long)
+    done: list[tuple[torch.Tensor, ...]] = []  # (env, birth, sd0, arrival step) of arrived agents
+    min_sep = torch.full((n_env,), torch.inf, dtype=torch.float64)
+    collisions = torch.zeros(n_env, dtype=torch.long)
+    frames = [] if config.record else None
+
+    for t in range(horizon):
+        for k in range(n_groups):
+            g = order[:, t, k]  # [E]
+            p = spots[env, t, g]  # [E, 2]
+            gap = torch.where(alive, torch.linalg.vector_norm(pos - p.unsqueeze(1), dim=-1), torch.inf).amin(1)
+            slot = torch.argmax((~alive).to(torch.uint8), dim=1)
+            ok = (gap >= 2 * r) & (alive.sum(1) < n_slots) & (spawned[env, g] < cap[g])
+            e_ok, s_ok, g_ok = env[ok], slot[ok], g[ok]
+            pos[e_ok, s_ok] = p[ok]
+            vel[e_ok, s_ok] = 0.0
+            alive[e_ok, s_ok] = True
+            group[e_ok, s_ok] = g_ok
+            birth[e_ok, s_ok] = t
+            sd0[e_ok, s_ok] = spot_sd[e_ok, t, g_ok]
+            best[e_ok, s_ok] = spot_sd[e_ok, t, g_ok]
+            last_progress[e_ok, s_ok] = t
+            spawned[e_ok, g_ok] += 1
+
+        gid = goal_ids[group]
+        desired = torch.where(alive.unsqueeze(-1), policy(pos, gid), 0.0)
+        if on_step is not None:
+            on_step(pos, gid, alive)
+        state = sim.step(CrowdState(positions=pos, velocities=vel, alive=alive), desired)
+        pos, vel = state.positions.clone(), state.velocities.clone()
+        sep, overlaps = _separation(pos, alive, 2 * r - 1e-6)
+        min_sep = torch.minimum(min_sep, sep)
+        collisions += overlaps
+
+        arrived = alive & (world.block_of(pos) == goal_blocks[group])
+        if arrived.any():
+            e_a, s_a = torch.nonzero(arrived, as_tuple=True)
+            done.append((e_a, birth[e_a, s_a], sd0[e_a, s_a], torch.full_like(e_a, t + 1)))
+            alive = alive & ~arrived
+        if (t + 1) % config.check_every == 0:
+            sd = world.graph.sd(pos, gid)
+            improved = alive & (sd < best - config.progress)
+            best = torch.where(improved, sd, best)
+            last_progress = torch.where(improved, t + 1, last_progress)
+        if frames is not None:
+            frames.append((pos.clone(), alive.clone(), group.clone()))
+
+    sd_end = world.graph.sd(pos, goal_ids[group])
+    stuck = (alive & (horizon - last_progress >= config.stuck_window)).sum(1)
+    return _summarise(n_env, horizon, v_max, done, alive, birth, sd0, sd_end, stuck, min_sep, collisions,
+                      frames, spawned)
+
+
+def _summarise(n_env, horizon, v_max, done, alive, birth, sd0, sd_end, stuck, min_sep, collisions, frames, spawned):
+    cat = (lambda i: torch.cat([d[i] for d in done])) if done else (lambda i: torch.zeros(0, dtype=torch.long if i != 2 else torch.float64))
+    a_env, a_birth, a_sd0, a_time = cat(0), cat(1), cat(2), cat(3)
+    e_alive, s_alive = torch.nonzero(alive, as_tuple=True)
+    envs = torch.cat([a_env, e_alive])
+    births = torch.cat([a_birth, birth[e_alive, s_alive]])
+    starts = torch.cat([a_sd0, sd0[e_alive, s_alive]])
+    arrived = torch.cat([torch.ones_like(a_env, dtype=torch.bool), torch.zeros_like(e_alive, dtype=torch.bool)])
+    ends = torch.cat([torch.zeros_like(a_sd0), sd_end[e_alive, s_alive]])
+    f = fraction_of_travel(ends, starts, arrived)
+    keep = eligible(births, starts, horizon, v_max)
+    metrics, agent_f = [], []
+    for e in range(n_env):
+        m = (envs == e) & keep
+        fe = f[m]
+        ratio = ((a_time - a_birth) * v_max / a_sd0.clamp_min(1e-12))[a_env == e]
+        metrics.append(EpisodeMetrics(
+            R0=float(soft_min(fe, 0.0)), Rinf=float(soft_min(fe, float("inf"))),
+            eligible=int(m.sum()), born=int(spawned[e].sum()), delivered=int((a_env == e).sum()),
+            stuck=int(stuck[e]), time_ratio=float(ratio.mean()) if len(ratio) else float("nan"),
+            collisions=int(collisions[e]), min_separation=float(min_sep[e]), steps=horizon,
+        ))
+        agent_f.append(fe.numpy())
+    trajectory = None
+    if frames is not None:
+        pos0 = torch.zeros_like(frames[0][0])
+        trajectory = Trajectory(
+            positions=torch.stack([pos0] + [f[0] for f in frames]).numpy(),
+            alive=torch.stack([torch.zeros_like(frames[0][1])] + [f[1] for f in frames]).numpy(),
+            group=torch.stack([frames[0][2]] + [f[2] for f in frames]).numpy(),
+        )
+    return EpisodeResult(metrics=metrics, trajectory=trajectory, agent_f=agent_f)

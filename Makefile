@@ -17,7 +17,7 @@ run: $(STAMP)
 	$(BIN)/traffic-rules validate scenarios/il_train scenarios/rl_train scenarios/test --summary
 
 test: $(STAMP)
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest -q
 
 clean:
 	rm -rf $(VENV) .pytest_cache .hypothesis

@@ -21,7 +21,7 @@ import torch
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import shortest_path
 
-from sim.blocks import CellType
+from sim.blocks import BlockGrid, CellType
 from sim.world import World, clamp_speed
 
 LANE_CENTRING = 0.5  # DESIGN §5: c in π* = |v̄|·d + c·n
@@ -59,7 +59,7 @@ class NotARoadMapError(ValueError):
     """The expert is defined only on road maps (free space made of even-aligned 2×2 cells)."""
 
 
-def allowed_moves(world: World) -> np.ndarray:
+def allowed_moves(grid: BlockGrid, name: str = "map") -> np.ndarray:
     """Allowed moves per free block, in priority order (lane/circulation first, then exit).
 
     Returns:
@@ -68,10 +68,9 @@ def allowed_moves(world: World) -> np.ndarray:
     Shapes:
         -> [B, 2] int64
     """
-    grid = world.grid
     types = grid.cell_types()
     if types is None:
-        raise NotARoadMapError(f"map {world.spec.name!r} is not a road map: the expert needs free space made "
+        raise NotARoadMapError(f"map {name!r} is not a road map: the expert needs free space made "
                                "of 2×2 cells aligned to even coordinates")
     w, h = types.shape
     cell_free = np.pad(types != CellType.OBSTACLE, 1)
@@ -98,24 +97,24 @@ def allowed_moves(world: World) -> np.ndarray:
     return moves
 
 
-def successors(world: World, moves: np.ndarray) -> np.ndarray:
+def successors(grid: BlockGrid, moves: np.ndarray) -> np.ndarray:
     """Block reached by each allowed move (-1 where there is no move).
 
     Shapes:
         moves: [B, 2] -> [B, 2] int64
     """
-    nb = world.grid.neighbours  # [B, 4] in E, N, W, S order, the same as the move indices
+    nb = grid.neighbours  # [B, 4] in E, N, W, S order, the same as the move indices
     succ = np.where(moves >= 0, np.take_along_axis(nb, np.maximum(moves, 0), axis=1), -1)
     if np.any((moves >= 0) & (succ < 0)):
         raise AssertionError("an allowed move leaves the free space: road-map cell types are inconsistent")
     return succ
 
 
-def rule_graph(world: World, moves: np.ndarray) -> csr_matrix:
+def rule_graph(grid: BlockGrid, moves: np.ndarray) -> csr_matrix:
     """The directed block graph of allowed moves (edge b → successor)."""
-    succ = successors(world, moves)
+    succ = successors(grid, moves)
     src, k = np.nonzero(succ >= 0)
-    n = world.grid.count
+    n = grid.count
     return csr_matrix((np.ones(len(src)), (src, succ[src, k])), shape=(n, n))
 
 
@@ -127,10 +126,10 @@ class ExpertPolicy:
     def __init__(self, world: World, centring: float = LANE_CENTRING):
         self.world = world
         self.centring = centring
-        moves = allowed_moves(world)
-        self._graph = rule_graph(world, moves)
+        moves = allowed_moves(world.grid, world.spec.name)
+        self._graph = rule_graph(world.grid, moves)
         self._moves = torch.as_tensor(moves)
-        self._succ = torch.as_tensor(successors(world, moves))
+        self._succ = torch.as_tensor(successors(world.grid, moves))
         self._unit = torch.as_tensor(_MOVES, dtype=torch.float64)
         self._hops = torch.zeros((0, world.grid.count), dtype=torch.float64)  # [G, B]
 

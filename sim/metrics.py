@@ -45,6 +45,8 @@ def soft_min(f: torch.Tensor, alpha: float, mask: torch.Tensor | None = None, di
         f: [..., A], mask: [..., A] bool -> [...]
     """
     mask = torch.ones_like(f, dtype=torch.bool) if mask is None else mask
+    if f.shape[dim] == 0:
+        return torch.full(f.sum(dim).shape, math.nan, dtype=f.dtype)
     big = torch.finfo(f.dtype).max
     low = torch.where(mask, f, big).amin(dim, keepdim=True)
     if math.isinf(alpha):

@@ -61,8 +61,7 @@ def test_spawn_only_where_the_spot_is_free():
 
 def test_agents_are_deleted_in_their_goal_block():
     result = _run(dict(STREET, groups=STREET["groups"][:1]), [0], record=True)
-    pos, alive, group = (result.trajectory.positions[:, 0], result.trajectory.alive[:, 0],
-                         result.trajectory.group[:, 0])
+    pos, alive = result.trajectory.positions[:, 0], result.trajectory.alive[:, 0]
     assert result.metrics[0].delivered > 0
     # No alive agent is ever in the goal block after a step.
     inside = (np.floor(pos[1:]) == [9, 3]).all(-1) & alive[1:]

@@ -32,6 +32,7 @@ def test_soft_min_respects_the_mask_and_is_nan_on_empty_sets():
     r = soft_min(f, 0.0, mask)
     assert math.isclose(float(r[0]), 0.6) and math.isnan(float(r[1]))
     assert float(soft_min(f, math.inf, mask)[0]) == 0.2
+    assert math.isnan(float(soft_min(torch.zeros(0, dtype=torch.float64), 0.0)))
 
 
 def test_fraction_of_travel():

@@ -1,0 +1,125 @@
+"""The traffic-rules command, run as a user runs it (in-process through main())."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from server.cli import main
+
+ROOT = Path(__file__).resolve().parents[2]
+CROSS = {
+    "version": 1, "name": "cross", "width": 6, "height": 6,
+    "obstacles": [[0, 0, 2, 2], [4, 0, 6, 2], [0, 4, 2, 6], [4, 4, 6, 6]],
+    "groups": [{"start": [0.5, 2.5], "goal": [5.5, 3.5]}, {"start": [5.5, 2.5], "goal": [0.5, 3.5]}],
+    "max_agents": 4, "horizon": 120,
+}
+
+
+def _write(tmp_path, name, data):
+    path = tmp_path / name
+    path.write_text(json.dumps(data))
+    return path
+
+
+def test_validate_good_and_bad(tmp_path, capsys):
+    good = _write(tmp_path, "good.json", CROSS)
+    bad = _write(tmp_path, "bad.json", dict(CROSS, obstacles=[[0, 0, 2, 2], [4.5, 2, 6, 4]]))
+    assert main(["validate", str(good)]) == 0
+    assert "ok    " in capsys.readouterr().out
+    assert main(["validate", str(good), str(bad)]) == 2
+    out = capsys.readouterr().out
+    assert f"error {bad}: obstacles[1]: corner (4.5, 2) is not on the block grid" in out
+    assert main(["validate", "--json", str(tmp_path)]) == 2
+    report = json.loads(capsys.readouterr().out)
+    assert report["valid"] == 1 and report["invalid"] == 1
+
+
+def test_validate_shipped_sets_summary(capsys):
+    dirs = [str(ROOT / "scenarios" / s) for s in ("il_train", "rl_train", "test")]
+    assert main(["validate", "--summary", *dirs]) == 0
+    assert "235 files: 235 valid, 0 invalid" in capsys.readouterr().out
+
+
+def test_info_json(tmp_path, capsys):
+    assert main(["info", "--json", str(_write(tmp_path, "c.json", CROSS))]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert info["free_blocks"] == 20 and info["road_map"]
+    assert info["cells"] == {"horizontal": 0, "vertical": 0, "junction": 5}
+    assert info["graph_vertices"] == 4  # the four inner building corners, inflated
+
+
+def test_path_json_matches_the_library(tmp_path, capsys):
+    from sim.paths import VisibilityGraph
+
+    queries = [[[0.5, 2.5], [5.5, 3.5]], [[2.5, 0.5], [3.5, 5.5]], [[0.5, 2.5], [1.0, 1.0]]]
+    q = _write(tmp_path, "q.json", queries)
+    m = _write(tmp_path, "c.json", CROSS)
+    assert main(["path", str(m), "--queries", str(q), "--json", "--radius", "0"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    graph = VisibilityGraph.build(6, 6, np.array(CROSS["obstacles"], dtype=float), 0.0)
+    expected = graph.distance(np.array(queries)[:2, 0], np.array(queries)[:2, 1])
+    assert np.allclose(out["distances"][:2], expected)
+    assert out["distances"][2] is None  # inside a building: unreachable
+    assert out["distances"][1] == pytest.approx(26**0.5)  # straight up the vertical road
+
+
+def test_path_rejects_malformed_queries(tmp_path, capsys):
+    m = _write(tmp_path, "c.json", CROSS)
+    q = _write(tmp_path, "q.json", [[1, 2, 3]])
+    assert main(["path", str(m), "--queries", str(q)]) == 2
+    assert "expected [[[sx, sy], [gx, gy]], ...]" in capsys.readouterr().err
+
+
+def test_generate_is_deterministic_and_protects_files(tmp_path, capsys):
+    a, b = tmp_path / "a", tmp_path / "b"
+    assert main(["generate", "--seed", "5", "--count", "3", "--out", str(a)]) == 0
+    assert main(["generate", "--seed", "5", "--count", "3", "--out", str(b), "--prefix", "a"]) == 0
+    assert [p.read_text() for p in sorted(a.glob("*.json"))] == [p.read_text() for p in sorted(b.glob("*.json"))]
+    first = sorted(a.glob("*.json"))[0]
+    first.write_text(first.read_text().replace('"horizon": 500', '"horizon": 400'))
+    assert main(["generate", "--seed", "5", "--count", "3", "--out", str(a)]) == 2
+    assert "pass --force" in capsys.readouterr().err
+    assert '"horizon": 400' in first.read_text()  # the user's edit survives
+    assert main(["generate", "--seed", "5", "--count", "3", "--out", str(a), "--force"]) == 0
+
+
+def test_simulate_json_and_trajectory(tmp_path, capsys):
+    s = _write(tmp_path, "c.json", CROSS)
+    traj = tmp_path / "t.npz"
+    assert main(["simulate", str(s), "--policy", "expert", "--runs", "2", "--json", "--trajectory", str(traj)]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert [r["seed"] for r in out["runs"]] == [0, 1]
+    assert all(r["collisions"] == 0 for r in out["runs"])
+    data = np.load(traj)
+    assert data["positions"].shape == (121, 2, 4, 2)
+
+
+def test_simulate_refuses_unknown_policy_and_plain_maps(tmp_path, capsys):
+    s = _write(tmp_path, "c.json", CROSS)
+    with pytest.raises(SystemExit) as info:
+        main(["simulate", str(s), "--policy", "magic"])
+    assert info.value.code == 2
+    plain = _write(tmp_path, "m.json", {k: v for k, v in CROSS.items() if k in ("version", "name", "width", "height", "obstacles")})
+    with pytest.raises(SystemExit):
+        main(["simulate", str(plain)])
+    assert "cannot be simulated" in capsys.readouterr().err
+
+
+def test_evaluate_writes_the_json_shape(tmp_path, capsys):
+    d = tmp_path / "set"
+    d.mkdir()
+    _write(d, "a.json", CROSS)
+    _write(d, "b.json", dict(CROSS, name="b"))
+    out = tmp_path / "r.json"
+    assert main(["evaluate", "--scenarios", str(d), "--policies", "baseline,rules=expert", "--runs", "2",
+                 "--json", str(out), "--quiet"]) == 0
+    table = capsys.readouterr().out
+    assert "| baseline |" in table and "| rules |" in table
+    results = json.loads(out.read_text())
+    assert set(results["policies"]) == {"baseline", "rules"}
+    for s in results["policies"].values():
+        assert {"mean", "std"} <= set(s["R0"]) and {"mean", "std"} <= set(s["Rinf"])
+        assert {"delivered", "stuck", "collisions"} <= set(s)
+    assert results["scenarios"] == ["cross", "b"] and results["runs"] == 2

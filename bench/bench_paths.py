@@ -1,6 +1,7 @@
-"""Benchmark ``sim.paths.VisibilityGraph`` on a 32x32 Manhattan grid (a script, not a test).
+"""Benchmark ``sim.paths.VisibilityGraph`` on a 32x32 test map (a script, not a test).
 
-Run: ``.venv/bin/python bench/bench_paths.py [--reps 200] [--threads 1]``. Prints machine
+Run: ``.venv/bin/python bench/bench_paths.py [--map scenarios/test/test-016.json] [--reps 200]
+[--threads 1]`` (``--map synthetic`` uses a generated Manhattan grid instead). Prints machine
 info, then one Markdown table: build time, the batched hot path (``sp``, ``sd``) for 40 to
 2,000 agents, the dense exact ``distance``, and as a peer in the same run an independent
 shapely + networkx reference that answers one query at a time.
@@ -52,9 +53,9 @@ def manhattan(seed: int = 0) -> np.ndarray:
 class Reference:
     """Shapely mitre-buffer free polygon + networkx all-pairs Dijkstra; one query at a time."""
 
-    def __init__(self, obstacles: np.ndarray, radius: float) -> None:
+    def __init__(self, obstacles: np.ndarray, radius: float, width: int = SIZE, height: int = SIZE) -> None:
         blocked = shapely.union_all(shapely.buffer(shapely.box(*obstacles.T), radius, join_style="mitre"))
-        self.free = shapely.box(radius, radius, SIZE - radius, SIZE - radius).difference(blocked)
+        self.free = shapely.box(radius, radius, width - radius, height - radius).difference(blocked)
         self.cover = self.free.buffer(1e-8, join_style="mitre")
         shapely.prepare(self.cover)
         self.nodes = np.unique(shapely.get_coordinates(self.free), axis=0)
@@ -95,6 +96,7 @@ def median_ms(fn, reps: int) -> float:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--map", default=str(Path(__file__).resolve().parents[1] / "scenarios/test/test-016.json"))
     parser.add_argument("--reps", type=int, default=200)
     parser.add_argument("--threads", type=int, default=1)
     args = parser.parse_args()
@@ -102,19 +104,26 @@ def main() -> None:
     print(f"platform: {platform.platform()}; python {platform.python_version()}; "
           f"torch {torch.__version__}, {torch.get_num_threads()} thread(s); cpus {os.cpu_count()}")
 
-    obstacles = manhattan()
+    if args.map == "synthetic":
+        obstacles, width, height, name, scenario_goals = manhattan(), SIZE, SIZE, "synthetic Manhattan grid", None
+    else:
+        from sim.maps import load
+
+        spec = load(args.map)
+        obstacles, width, height, name = spec.obstacle_array(), spec.width, spec.height, Path(args.map).name
+        scenario_goals = np.array([g.goal for g in spec.groups]) if hasattr(spec, "groups") else None
     start = time.perf_counter()
-    graph = VisibilityGraph.build(SIZE, SIZE, obstacles, RADIUS)
+    graph = VisibilityGraph.build(width, height, obstacles, RADIUS)
     build_s = time.perf_counter() - start
     rng = np.random.default_rng(1)
-    pool = rng.uniform(0, SIZE, (20000, 2))
+    pool = rng.uniform(0, [width, height], (20000, 2))
     pool = pool[graph.is_free(pool)]
-    goals = pool[:8]
+    goals = scenario_goals if scenario_goals is not None else pool[:8]
     start = time.perf_counter()
     graph.add_goals(goals)
     goals_s = time.perf_counter() - start
     t = graph._tensors
-    print(f"map {SIZE}x{SIZE}, {len(obstacles)} buildings, radius {RADIUS}: {len(graph.vertices)} vertices, "
+    print(f"map {name} {width}x{height}, {len(obstacles)} obstacle rectangles, radius {RADIUS}: {len(graph.vertices)} vertices, "
           f"{len(graph.blocks.ij)} free blocks; entries {len(t['entry_xy'])}, "
           f"rect tests {len(t['test_rect'])}")
 
@@ -132,7 +141,7 @@ def main() -> None:
     rows.append(("`distance` dense exact", str(n), f"{ms:.1f}", f"{n / ms * 1e3:,.0f}"))
 
     start = time.perf_counter()
-    ref = Reference(obstacles, RADIUS)
+    ref = Reference(obstacles, RADIUS, width, height)
     ref_build = time.perf_counter() - start
     rows.append(("reference build (shapely + networkx)", "-", f"{1e3 * ref_build:.0f}", "-"))
     n = 50

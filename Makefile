@@ -14,7 +14,9 @@ $(STAMP): pyproject.toml
 install: $(STAMP)
 
 run: $(STAMP)
-	$(BIN)/traffic-rules validate scenarios/il_train scenarios/rl_train scenarios/test --summary
+	$(BIN)/traffic-rules validate --summary scenarios/il_train scenarios/rl_train scenarios/test
+	$(BIN)/traffic-rules simulate scenarios/test/test-000.json --policy baseline --runs 3
+	$(BIN)/traffic-rules simulate scenarios/test/test-000.json --policy expert --runs 3
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q

@@ -266,6 +266,82 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_train_il(args: argparse.Namespace) -> int:
+    from dataclasses import replace
+
+    import torch
+    from tqdm import tqdm
+
+    from model.imitation import CHECKPOINT_DIR, DaggerConfig, Hooks, initial_state, load_checkpoint, output_hooks, train
+
+    # The net's ops are tiny: with two threads on two shared cores training ran 4× slower than one.
+    torch.set_num_threads(args.threads)
+    out = Path(args.out)
+    checkpoint = out / CHECKPOINT_DIR
+    given = {k: v for k, v in {"rounds": args.rounds, "scenarios_per_round": args.scenarios_per_round,
+                               "iterations": args.iterations, "seed": args.seed,
+                               "runs_per_scenario": args.runs_per_scenario, "lr": args.lr,
+                               "horizon": args.horizon}.items() if v is not None}
+    if args.resume and (checkpoint / "latest.json").exists():
+        state, saved = load_checkpoint(checkpoint)
+        # Only the number of rounds may change on resume; anything else would be another run.
+        clash = {k: (getattr(saved, k), v) for k, v in given.items() if k != "rounds" and getattr(saved, k) != v}
+        if clash:
+            print(f"error {checkpoint}: the run was started with other settings "
+                  f"{ {k: a for k, (a, _) in clash.items()} }; resume without them", file=sys.stderr)
+            return EXIT_INVALID
+        config = replace(saved, **({"rounds": given["rounds"]} if "rounds" in given else {}))
+    elif checkpoint.exists() and not args.resume:
+        print(f"error {checkpoint}: a run exists there; pass --resume to continue it or choose another --out",
+              file=sys.stderr)
+        return EXIT_INVALID
+    else:
+        config = DaggerConfig(**given)
+        state = initial_state(config)
+    if "scenarios/test" in Path(args.validation).resolve().as_posix():
+        print(f"error {args.validation}: the test set must stay unseen; validate on rl_train maps", file=sys.stderr)
+        return EXIT_INVALID
+    train_set = [_scenario_or_exit(str(f)) for f in _files([args.scenarios])]
+    validation = [_scenario_or_exit(str(f)) for f in _files([args.validation])][:args.validation_count]
+    if not train_set or not validation:
+        print("error: no training or validation scenarios found", file=sys.stderr)
+        return EXIT_INVALID
+    agent = train_set[0].agent
+
+    bar = tqdm(total=config.rounds, initial=state.round, desc="DAgger", unit="round", dynamic_ncols=True)
+
+    def on_iteration(round_index: int, it: int, loss: float) -> None:
+        if it % 50 == 0:
+            bar.set_postfix_str(f"round {round_index} fit {it}/{config.iterations} loss {loss:.4f}")
+
+    def on_phase(round_index: int, text: str) -> None:
+        bar.set_postfix_str(f"round {round_index} {text}")
+
+    def on_round(state, r: dict) -> None:
+        bar.update(1)
+        bar.write(f"round {r['round']:>3}  β {r['beta']:.3f}  data {r['dataset']} (+{r['new_samples']})  "
+                  f"loss {r['loss_before']:.4f} -> {r['loss_after']:.4f}  val loss {r['val_loss']:.4f}  "
+                  f"R_0 {r['R0']:.3f}  R_∞ {r['Rinf']:.3f}"
+                  + (f" ({r['nonfinite']} episodes with undefined or -inf R_∞ left out)  " if r["nonfinite"] else "  ") +
+                  f"[rollout {r['rollout_s']:.0f} s, fit {r['train_s']:.0f} s, validate {r['validate_s']:.0f} s]")
+
+    hooks = Hooks(on_round=[*output_hooks(out, config, args.scenarios, agent.radius, agent.v_max), on_round],
+                  on_iteration=on_iteration, on_phase=on_phase)
+    try:
+        state = train(train_set, validation, config, state=state, hooks=hooks)
+    except KeyboardInterrupt:
+        bar.close()
+        print(f"interrupted in round {state.round}; {out} holds the last completed round, "
+              "continue with --resume", file=sys.stderr)
+        return 130
+    bar.close()
+    if state.history:
+        last = state.history[-1]
+        print(f"{state.round} rounds; validation R_0 {last['R0']:.3f}, R_∞ {last['Rinf']:.3f}; "
+              f"weights, history.json and il_convergence.png in {out}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="traffic-rules", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -314,6 +390,22 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", metavar="OUT", help="write all results as JSON to OUT")
     p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     p.set_defaults(run=cmd_evaluate)
+
+    p = sub.add_parser("train-il", help="imitation learning (DAgger) of the GRNN from the road-rule expert")
+    p.add_argument("--out", required=True, help="run directory: weights, checkpoint, history, plot")
+    p.add_argument("--scenarios", default="scenarios/il_train", help="training scenario folder")
+    p.add_argument("--validation", default="scenarios/rl_train", help="held-out validation scenario folder")
+    p.add_argument("--validation-count", type=_positive, default=6, help="first N validation scenarios")
+    p.add_argument("--rounds", type=_positive, help="DAgger rounds (default 20; may be raised on --resume)")
+    p.add_argument("--resume", action="store_true", help="continue the run in --out from its checkpoint")
+    p.add_argument("--scenarios-per-round", type=_positive, help="training scenarios per round (default 24)")
+    p.add_argument("--iterations", type=_positive, help="Adam steps per round (default 1000)")
+    p.add_argument("--runs-per-scenario", type=_positive, help="seeded environments per scenario (default 2)")
+    p.add_argument("--horizon", type=_positive, help="steps per rollout (default: the scenario's)")
+    p.add_argument("--lr", type=float, help="Adam learning rate after round 0 (default 1e-4)")
+    p.add_argument("--seed", type=int, help="seed of the run (default 0)")
+    p.add_argument("--threads", type=_positive, default=1, help="torch CPU threads (default 1)")
+    p.set_defaults(run=cmd_train_il)
     return parser
 
 

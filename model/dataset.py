@@ -1,0 +1,321 @@
+"""What a DAgger run collects and keeps: labelled demonstrations, checkpoints, the convergence plot.
+
+:func:`collect` rolls a policy out with :func:`sim.episode.rollout` (the rollout IL and ES share)
+and a :class:`StateRecorder` on its ``on_step`` hook labels the visited states with the expert
+(DESIGN §9); :class:`DemoSet` aggregates them. :func:`write_checkpoint` / :func:`read_checkpoint`
+and :func:`plot_convergence` are the file side of :mod:`model.imitation`'s hooks.
+
+A sample is what the RFU sees plus the expert's answer,
+``(map id, block id, x − I(x), v̄, π*(x, g))``: 32 bytes (two int32 and three float32 pairs).
+Per map only its geometry is kept (width, height, obstacles), from which the block network that
+the GRNN runs over is rebuilt; the hidden states themselves depend on the weights and are
+recomputed, with gradients, for each minibatch.
+
+DAgger aggregates every round's samples. To keep memory bounded the set is a reservoir
+(Vitter's algorithm R): once ``capacity`` samples are held, the ``n``-th sample offered replaces
+a random slot with probability ``capacity / n``, so the set stays a uniform sample of everything
+ever collected, old rounds included.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import json
+import os
+import tempfile
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from sim.blocks import BlockGrid
+from sim.episode import EpisodeConfig, EpisodeResult, rollout
+from sim.maps import Scenario
+from sim.rules import ExpertPolicy
+from sim.world import World
+
+SAMPLE_BYTES = 4 + 4 + 3 * 2 * 4  # map id, block id (int32); offset, v̄, target (float32 × 2)
+_FIELDS = ("map_id", "block", "offset", "v_bar", "target")
+CHECKPOINT_DIR = "checkpoint"
+LATEST = "latest.json"
+
+
+@dataclass(frozen=True)
+class Samples:
+    """Labelled states of one map, as collected from a rollout.
+
+    Shapes:
+        block [S] int64; offset, v_bar, target [S, 2] float32
+    """
+
+    block: torch.Tensor
+    offset: torch.Tensor
+    v_bar: torch.Tensor
+    target: torch.Tensor
+
+    def __len__(self) -> int:
+        return len(self.block)
+
+    @staticmethod
+    def cat(parts: list[Samples]) -> Samples:
+        if not parts:
+            empty = torch.zeros((0, 2), dtype=torch.float32)
+            return Samples(torch.zeros(0, dtype=torch.long), empty, empty, empty)
+        return Samples(*(torch.cat([getattr(p, f) for p in parts]) for f in _FIELDS[1:]))
+
+
+class DemoSet:
+    """The aggregated DAgger data set: a bounded reservoir of samples over many maps.
+
+    Args:
+        capacity: the most samples held at once.
+
+    Attributes:
+        seen: samples ever offered (the reservoir's ``n``).
+        names: map names, indexed by map id.
+        grids: the block network of each map, indexed by map id.
+    """
+
+    def __init__(self, capacity: int):
+        if capacity < 1:
+            raise ValueError(f"capacity must be at least 1, got {capacity}")
+        self.capacity = capacity
+        self.seen = 0
+        self.names: list[str] = []
+        self.grids: list[BlockGrid] = []
+        self._geometry: list[dict] = []
+        self.map_id = torch.zeros(0, dtype=torch.int32)
+        self.block = torch.zeros(0, dtype=torch.int32)
+        self.offset = torch.zeros((0, 2), dtype=torch.float32)
+        self.v_bar = torch.zeros((0, 2), dtype=torch.float32)
+        self.target = torch.zeros((0, 2), dtype=torch.float32)
+        self._groups: tuple[torch.Tensor, torch.Tensor, torch.Tensor] | None = None
+
+    def __len__(self) -> int:
+        return len(self.map_id)
+
+    @property
+    def nbytes(self) -> int:
+        return len(self) * SAMPLE_BYTES
+
+    def map_index(self, spec) -> int:
+        """The id of a map (anything with ``name``, ``width``, ``height``, ``obstacle_array()``), registered once."""
+        if spec.name in self.names:
+            return self.names.index(spec.name)
+        self._add_map(spec.name, spec.width, spec.height, spec.obstacle_array().tolist())
+        return len(self.names) - 1
+
+    def _add_map(self, name: str, width: int, height: int, obstacles: list) -> None:
+        self.names.append(name)
+        self._geometry.append({"name": name, "width": width, "height": height, "obstacles": obstacles})
+        rects = np.asarray(obstacles, dtype=np.float64).reshape(-1, 4)
+        self.grids.append(BlockGrid.build(width, height, rects))
+
+    def add(self, map_id: int, samples: Samples, generator: torch.Generator) -> None:
+        """Offer ``samples`` of map ``map_id`` to the reservoir.
+
+        Args:
+            generator: draws the replaced slots (its state is part of a checkpoint).
+        """
+        k = len(samples)
+        if k == 0:
+            return
+        new = {"map_id": torch.full((k,), map_id, dtype=torch.int32), "block": samples.block.to(torch.int32),
+               "offset": samples.offset.float(), "v_bar": samples.v_bar.float(), "target": samples.target.float()}
+        room = min(k, self.capacity - len(self))
+        if room:
+            for f in _FIELDS:
+                setattr(self, f, torch.cat([getattr(self, f), new[f][:room]]))
+        rest = k - room
+        if rest:
+            # Algorithm R: the i-th sample offered (0-based) takes slot j ~ U{0..i} if j < capacity.
+            index = torch.arange(self.seen + room, self.seen + k, dtype=torch.float64)
+            slot = (torch.rand(rest, generator=generator, dtype=torch.float64) * (index + 1)).long()
+            source = torch.arange(room, k)
+            hit = slot < self.capacity
+            slot, source = slot[hit], source[hit]
+            # Two new samples drawing one slot: the later one wins, as in the sequential algorithm.
+            last = torch.zeros(self.capacity, dtype=torch.long).fill_(-1).scatter_reduce(
+                0, slot, source, reduce="amax")
+            slot = torch.nonzero(last >= 0).squeeze(1)
+            for f in _FIELDS:
+                getattr(self, f)[slot] = new[f][last[slot]]
+        self.seen += k
+        self._groups = None
+
+    def groups(self) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """Sample indices sorted by map, and each map's first position and count in that order.
+
+        Shapes:
+            -> order [S], start [M], count [M] (``M`` registered maps)
+        """
+        if self._groups is None:
+            order = torch.argsort(self.map_id, stable=True)
+            count = torch.bincount(self.map_id.long(), minlength=len(self.names))
+            start = torch.cumsum(count, 0) - count
+            self._groups = (order, start, count)
+        return self._groups
+
+    def state_dict(self) -> dict:
+        """Tensors and plain values only, so ``torch.load(weights_only=True)`` reads it back."""
+        return {"capacity": self.capacity, "seen": self.seen, "maps": list(self._geometry),
+                **{f: getattr(self, f).clone() for f in _FIELDS}}
+
+    @classmethod
+    def from_state_dict(cls, state: dict) -> DemoSet:
+        data = cls(int(state["capacity"]))
+        data.seen = int(state["seen"])
+        for m in state["maps"]:
+            data._add_map(m["name"], int(m["width"]), int(m["height"]), m["obstacles"])
+        for f in _FIELDS:
+            setattr(data, f, state[f].clone())
+        return data
+
+
+class MixturePolicy:
+    """``β π* + (1 − β) π̂``: each agent, at each step, follows the expert with probability β."""
+
+    name = "dagger-mixture"
+
+    def __init__(self, expert: Callable, learner: Callable, beta: float, generator: torch.Generator):
+        self.world = expert.world
+        self.expert, self.learner, self.beta, self.generator = expert, learner, beta, generator
+
+    def __call__(self, positions: torch.Tensor, goal_ids: torch.Tensor) -> torch.Tensor:
+        if self.beta >= 1:
+            return self.expert(positions, goal_ids)
+        if self.beta <= 0:
+            return self.learner(positions, goal_ids)
+        pick = torch.rand(goal_ids.shape, generator=self.generator, dtype=torch.float64) < self.beta
+        return torch.where(pick.unsqueeze(-1), self.expert(positions, goal_ids), self.learner(positions, goal_ids))
+
+
+class StateRecorder:
+    """An ``on_step`` hook for :func:`sim.episode.rollout`: labels visited states with ``π*``.
+
+    Keeps the alive agents standing on a free block (off the grid the net answers ``v̄`` and has
+    nothing to learn) at every ``every``-th step.
+    """
+
+    def __init__(self, world: World, expert: ExpertPolicy, every: int):
+        self.world, self.expert, self.every = world, expert, every
+        self._t = 0
+        self._parts: list[Samples] = []
+
+    def __call__(self, positions: torch.Tensor, goal_ids: torch.Tensor, alive: torch.Tensor) -> None:
+        t, self._t = self._t, self._t + 1
+        if t % self.every:
+            return
+        block = self.world.block_of(positions)
+        keep = alive & (block >= 0)
+        if not keep.any():
+            return
+        x, g = positions[keep], goal_ids[keep]
+        v_bar = self.world.graph.sp(x, g, self.world.v_max)
+        target = self.expert(x, g)
+        offset = x - (torch.floor(x) + 0.5)
+        self._parts.append(Samples(block[keep], offset.float(), v_bar.float(), target.float()))
+
+    def samples(self) -> Samples:
+        return Samples.cat(self._parts)
+
+
+def _with_horizon(scenario: Scenario, horizon: int | None) -> Scenario:
+    return scenario if horizon is None else scenario.model_copy(update={"horizon": horizon})
+
+
+def collect(scenario: Scenario, policy_for: Callable[[World, ExpertPolicy], Callable], seeds: Sequence[int],
+            every: int, horizon: int | None = None) -> tuple[Samples, EpisodeResult, World]:
+    """Roll out one scenario (``len(seeds)`` environments batched) and label the visited states.
+
+    Args:
+        policy_for: ``(world, expert) -> policy`` to roll out.
+        every: record every n-th step.
+        horizon: override of the scenario's horizon.
+
+    Returns:
+        The labelled samples, the episode's metrics and the world it ran in.
+    """
+    scenario = _with_horizon(scenario, horizon)
+    world = World.for_scenario(scenario)
+    expert = ExpertPolicy(world)
+    recorder = StateRecorder(world, expert, every)
+    result = rollout(world, scenario, policy_for(world, expert), seeds, EpisodeConfig(), on_step=recorder)
+    return recorder.samples(), result, world
+
+
+def atomic_write(path: Path, data: bytes) -> None:
+    """Write to a temporary file beside ``path``, flush it to disk, then rename it over ``path``."""
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.chmod(tmp, 0o644)  # mkstemp makes files private; these are meant to be read
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def write_checkpoint(directory: str | os.PathLike, round_index: int, payload: dict) -> Path:
+    """Write ``round-NNNN.pt``, then ``latest.json`` naming it with its SHA-256, then drop older ones.
+
+    Args:
+        payload: tensors and plain values only (read back with ``torch.load(weights_only=True)``).
+    """
+    directory = Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    buffer = io.BytesIO()
+    torch.save(payload, buffer)
+    blob = buffer.getvalue()
+    name = f"round-{round_index:04d}.pt"
+    atomic_write(directory / name, blob)
+    latest = {"round": round_index, "file": name, "sha256": hashlib.sha256(blob).hexdigest()}
+    atomic_write(directory / LATEST, (json.dumps(latest) + "\n").encode())
+    for old in directory.glob("round-*.pt"):
+        if old.name != name:
+            old.unlink(missing_ok=True)
+    return directory / name
+
+
+def read_checkpoint(directory: str | os.PathLike) -> dict:
+    """The payload ``latest.json`` names; refused (ValueError) if its checksum does not match."""
+    directory = Path(directory)
+    latest = json.loads((directory / LATEST).read_text())
+    blob = (directory / latest["file"]).read_bytes()
+    if hashlib.sha256(blob).hexdigest() != latest["sha256"]:
+        raise ValueError(f"{directory / latest['file']}: checksum does not match {LATEST}")
+    return torch.load(io.BytesIO(blob), weights_only=True)  # no code runs on load
+
+
+def plot_convergence(history: Sequence[dict], reference: dict, path: Path) -> None:
+    """R_0 and R_∞ on validation per round (paper Fig. ILConv), and the IL losses, as a PNG."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+    from matplotlib.ticker import MaxNLocator
+
+    fig = Figure(figsize=(9, 3.6), layout="constrained")
+    FigureCanvasAgg(fig)
+    ax, bx = fig.subplots(1, 2)
+    rounds = [h["round"] for h in history]
+    for key, label, colour in (("R0", "$R_0$", "tab:red"), ("Rinf", r"$R_\infty$", "tab:blue")):
+        ax.plot(rounds, [h[key] for h in history], "o-", color=colour, label=f"{label} learned")
+        for policy, style in (("expert", "--"), ("baseline", ":")):
+            if policy in reference:
+                ax.axhline(reference[policy][key], color=colour, ls=style, lw=1, label=f"{label} {policy}")
+    ax.set(xlabel="IL round", ylabel="fraction of travel (validation)", title="DAgger convergence")
+    for axis in (ax, bx):
+        axis.xaxis.set_major_locator(MaxNLocator(integer=True))
+    ax.legend(fontsize=7)
+    for key, label in (("loss_after", "data set, after fit"), ("val_loss", "validation states")):
+        bx.plot(rounds, [h[key] for h in history], "o-", label=label)
+    bx.set(xlabel="IL round", ylabel=r"$|\pi-\pi^*|^2 / v_{max}^2$", yscale="log", title="IL loss")
+    bx.legend(fontsize=7)
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=120)
+    atomic_write(path, buffer.getvalue())

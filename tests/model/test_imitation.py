@@ -1,0 +1,173 @@
+"""DAgger (model/imitation.py) and its data set (model/dataset.py), on the 6×6 plus road map."""
+
+import json
+
+import pytest
+import torch
+
+from model.dataset import SAMPLE_BYTES, DemoSet, Samples, StateRecorder, collect
+from model.imitation import (
+    DaggerConfig, Hooks, dataset_loss, fit, initial_state, load_checkpoint, output_hooks, run_round,
+    save_checkpoint, train,
+)
+from model.grnn import parameter_vector
+from model.weights import load
+from sim.rules import ExpertPolicy
+
+# Small and fast: one scenario, short horizon, dense sampling, a small batch.
+TINY = dict(scenarios_per_round=1, runs_per_scenario=2, horizon=60, sample_every=2, iterations=60,
+            batch_size=128, maps_per_batch=1, validation_runs=1, seed=3)
+
+
+@pytest.fixture(autouse=True, scope="module")
+def one_thread():
+    """The net's ops are tiny; on a loaded two-core machine a second thread makes them 4× slower."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
+
+
+@pytest.fixture(scope="module")
+def scenarios(plus_spec):
+    return [plus_spec], [plus_spec]
+
+
+def _samples(n, seed=0):
+    g = torch.Generator().manual_seed(seed)
+    return Samples(torch.randint(20, (n,), generator=g), torch.rand((n, 2), generator=g),
+                   torch.rand((n, 2), generator=g), torch.rand((n, 2), generator=g))
+
+
+def test_recorder_labels_alive_on_grid_states_with_the_expert_every_nth_step(plus_world):
+    expert = ExpertPolicy(plus_world)
+    recorder = StateRecorder(plus_world, expert, every=2)
+    g = torch.Generator().manual_seed(0)
+    steps = [(torch.rand((2, 5, 2), generator=g, dtype=torch.float64) * 6, torch.randint(3, (2, 5), generator=g),
+              torch.rand((2, 5), generator=g) < 0.8) for _ in range(3)]
+    for pos, gid, alive in steps:
+        recorder(pos, gid, alive)
+    want = []
+    for pos, gid, alive in steps[::2]:  # steps 0 and 2
+        keep = alive & (plus_world.block_of(pos) >= 0)
+        x, goal = pos[keep], gid[keep]
+        want.append((x, plus_world.graph.sp(x, goal, plus_world.v_max), expert(x, goal)))
+    got = recorder.samples()
+    x = torch.cat([w[0] for w in want])
+    assert len(got) == len(x) > 0
+    assert torch.equal(got.block, plus_world.block_of(x))
+    assert torch.allclose(got.offset.double(), x - torch.floor(x) - 0.5, atol=1e-6)
+    assert torch.allclose(got.v_bar.double(), torch.cat([w[1] for w in want]), atol=1e-6)
+    assert torch.allclose(got.target.double(), torch.cat([w[2] for w in want]), atol=1e-6)
+
+
+def test_collect_rolls_out_the_given_policy(plus_spec):
+    samples, result, world = collect(plus_spec, lambda w, e: e, [0, 1], every=3, horizon=40)
+    assert len(samples) > 0 and len(result.metrics) == 2 and world.spec.horizon == 40
+    assert torch.all(torch.linalg.vector_norm(samples.target, dim=-1) <= world.v_max + 1e-6)
+
+
+def test_reservoir_is_bounded_and_keeps_counting(plus_spec):
+    data, g = DemoSet(capacity=100), torch.Generator().manual_seed(0)
+    m = data.map_index(plus_spec)
+    assert data.map_index(plus_spec) == m  # registered once
+    data.add(m, _samples(70), g)
+    data.add(m, _samples(500, seed=1), g)
+    assert len(data) == 100 and data.seen == 570 and data.nbytes == 100 * SAMPLE_BYTES
+    # Roughly uniform over everything offered: most slots now hold samples of the second batch.
+    first = _samples(70).v_bar
+    kept_first = (data.v_bar.unsqueeze(1) == first.unsqueeze(0)).all(-1).any(1).sum()
+    assert 2 <= kept_first <= 30  # expected 70/570·100 ≈ 12
+    back = DemoSet.from_state_dict(data.state_dict())
+    assert back.seen == 570 and torch.equal(back.target, data.target) and back.grids[0].count == 20
+
+
+def test_one_round_lowers_the_il_loss_on_the_collected_data(scenarios):
+    train_set, val = scenarios
+    config = DaggerConfig(rounds=1, **TINY)
+    state = initial_state(config)
+    report = run_round(state, train_set, val, config)
+    assert report["new_samples"] > 100 and report["dataset"] == report["new_samples"]
+    # The real assertion: the same aggregated data, before vs after the round's Adam steps.
+    assert report["loss_after"] < 0.7 * report["loss_before"]
+    assert report["loss_after"] == pytest.approx(dataset_loss(state.net, state.data, 0.2), rel=1e-5)
+    assert state.round == 1 and state.history == [report]
+    for key in ("R0", "Rinf", "val_loss", "rollout_s", "train_s", "validate_s"):
+        assert report[key] == report[key], key  # not NaN
+
+
+def test_fit_on_an_empty_data_set_changes_nothing():
+    config = DaggerConfig(rounds=1, **TINY)
+    state = initial_state(config)
+    before = parameter_vector(state.net)
+    assert fit(state, config, 0.2, 0) == []
+    assert torch.equal(before, parameter_vector(state.net))
+
+
+def test_two_rounds_equal_one_round_resume_one_round(scenarios, tmp_path):
+    train_set, val = scenarios
+    config = DaggerConfig(rounds=2, **TINY)
+    straight = train(train_set, val, config, reference=False)
+
+    first = train(train_set, val, DaggerConfig(rounds=1, **TINY), reference=False)
+    save_checkpoint(tmp_path, first, config)
+    resumed, saved = load_checkpoint(tmp_path)
+    assert resumed.round == 1 and saved == config and len(resumed.data) == len(first.data)
+    assert torch.equal(resumed.data.target, first.data.target)
+    rounds_seen = []
+    final = train(train_set, val, config, state=resumed, reference=False,
+                  hooks=Hooks(on_round=[lambda s, r: rounds_seen.append(r["round"])]))
+    assert rounds_seen == [1]  # continued at round 1, did not redo round 0
+    assert torch.equal(parameter_vector(final.net), parameter_vector(straight.net))
+    assert [h["loss_after"] for h in final.history] == [h["loss_after"] for h in straight.history]
+
+
+def test_output_directory_has_weights_sidecar_history_plot_and_checkpoint(scenarios, tmp_path):
+    train_set, val = scenarios
+    config = DaggerConfig(rounds=2, **(TINY | {"iterations": 20}))
+    hooks = Hooks(on_round=output_hooks(tmp_path, config, "scenarios/plus", 0.3, 0.2))
+    train(train_set, val, config, hooks=hooks)
+    net, meta = load(tmp_path)
+    assert meta.rounds == 2 and meta.dataset == "scenarios/plus" and meta.method == "il-dagger"
+    assert meta.iterations == 40 and set(meta.metrics) >= {"R0", "Rinf"} and meta.config["rounds"] == 2
+    assert meta.git_hash
+    history = json.loads((tmp_path / "history.json").read_text())
+    assert [h["round"] for h in history["rounds"]] == [0, 1] and set(history["reference"]) == {"expert", "baseline"}
+    assert (tmp_path / "il_convergence.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    latest = json.loads((tmp_path / "checkpoint" / "latest.json").read_text())
+    assert latest["round"] == 2 and sorted(p.name for p in (tmp_path / "checkpoint").iterdir()) == \
+        ["latest.json", "round-0002.pt"]
+    assert not list(tmp_path.rglob("*.tmp"))
+    state, _ = load_checkpoint(tmp_path / "checkpoint")
+    assert torch.equal(parameter_vector(state.net), parameter_vector(net))
+
+
+def test_a_corrupted_checkpoint_is_refused(scenarios, tmp_path):
+    config = DaggerConfig(rounds=1, **TINY)
+    path = save_checkpoint(tmp_path, initial_state(config), config)
+    path.write_bytes(path.read_bytes()[:-10])
+    with pytest.raises(ValueError, match="checksum"):
+        load_checkpoint(tmp_path)
+
+
+def test_config_rejects_bad_values():
+    with pytest.raises(ValueError, match="iterations"):
+        DaggerConfig(iterations=0)
+    with pytest.raises(ValueError, match="beta_decay"):
+        DaggerConfig(beta_decay=1.5)
+    assert DaggerConfig(beta_decay=0.0).beta(0) == 1.0 and DaggerConfig(beta_decay=0.0).beta(1) == 0.0
+
+
+def test_an_interrupted_run_leaves_a_directory_to_resume_from(scenarios, tmp_path):
+    train_set, val = scenarios
+    config = DaggerConfig(rounds=3, **(TINY | {"iterations": 10}))
+
+    def interrupt(state, report):
+        raise KeyboardInterrupt  # Ctrl-C right after round 0's files were written
+
+    hooks = Hooks(on_round=[*output_hooks(tmp_path, config, "scenarios/plus", 0.3, 0.2), interrupt])
+    with pytest.raises(KeyboardInterrupt):
+        train(train_set, val, config, hooks=hooks, reference=False)
+    state, saved = load_checkpoint(tmp_path / "checkpoint")
+    assert state.round == 1 and saved == config and load(tmp_path)[1].rounds == 1
+    assert not list(tmp_path.rglob("*.tmp"))

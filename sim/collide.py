@@ -1,15 +1,17 @@
 """Pure batched kernels for the crowd navigator: closed-form distances along straight motions,
 the anticipatory time-to-collision energy gradient (Karamouzas et al. 2017) and the uniform
-grid neighbour search.
+grid neighbour search, and the small helpers of compact neighbour lists.
 
 Vectors are passed as separate x and y component tensors (structure of arrays): reductions
 over a trailing axis of size 2 dominate the runtime on CPU otherwise. Every function
 broadcasts over its inputs and works on float64. A "motion" is the straight segment
 ``a + γ d`` for ``γ ∈ [0, 1]``; a rectangle is ``(x0, y0, x1, y1)``. These kernels know
-nothing about agents, masks or maps; ``sim/crowd.py`` composes them.
+nothing about maps or the navigator's stages; ``sim/crowd.py`` composes them.
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import torch
 
@@ -18,6 +20,15 @@ Tensor = torch.Tensor
 # Guards divisions by squared lengths. It is far below any length that matters, so a
 # zero-length motion yields γ = 0 exactly instead of 0/0.
 TINY = 1e-300
+
+# Time-to-collision kernel guards: the floor of the discriminant and the largest τ/τ0 that
+# still counts as a hit (both explained where they are used).
+_DISC_FLOOR = 1e-300
+_Q_FAR = 600.0
+
+# Squared distance that stands for "not a partner" (self, padding): finite, so that products
+# with zero stay zero, and far beyond any cutoff.
+FAR2 = 1e30
 
 
 def pair_min_distance(px: Tensor, py: Tensor, dx: Tensor, dy: Tensor) -> Tensor:
@@ -108,7 +119,8 @@ def segment_rect_distance(ax: Tensor, ay: Tensor, dx: Tensor, dy: Tensor,
 
 def ttc_energy_gradient(px: Tensor, py: Tensor, ux: Tensor, uy: Tensor, radius_sum: float,
                         k: float, tau0: float, p: float, tau_min: float,
-                        disc_min: float) -> tuple[Tensor, Tensor]:
+                        disc_min: float, weight: Tensor | None = None,
+                        dist2: Tensor | None = None) -> tuple[Tensor, Tensor]:
     """Gradient of the time-to-collision energy ``k τ^{-p} e^{-τ/τ0}`` w.r.t. ``u_i``.
 
     ``τ`` is the first time at which discs at relative position ``p`` moving with relative
@@ -125,6 +137,8 @@ def ttc_energy_gradient(px: Tensor, py: Tensor, ux: Tensor, uy: Tensor, radius_s
         tau_min: lower clamp of ``τ`` (the energy is singular at contact, which the hard
             constraints handle).
         disc_min: lower clamp of ``sqrt(disc)`` (grazing encounters are singular too).
+        weight: optional pair mask; pairs where it is False contribute exactly 0.
+        dist2: ``|p|²`` when the caller already has it (saves recomputing it every call).
 
     Returns:
         ``∂E_ij/∂u_i`` as ``(gx, gy)``; the gradient w.r.t. ``u_j`` is its negative.
@@ -132,26 +146,36 @@ def ttc_energy_gradient(px: Tensor, py: Tensor, ux: Tensor, uy: Tensor, radius_s
     Shapes:
         all [...] (broadcast) -> [...], [...]
     """
-    a = ux * ux + uy * uy
-    b = px * ux + py * uy
-    c = px * px + py * py - radius_sum * radius_sum
-    disc = b * b - a * c
-    hit = (b < 0) & (disc > 0)
-    root = disc.clamp_min(0.0).sqrt()
-    # c / (root − b) is the stable form of (−b − root) / a; misses get a harmless τ.
-    tau = torch.where(hit, c.clamp_min(0.0) / (root - b).clamp_min(TINY), 1.0).clamp_min(tau_min)
-    energy = k * tau.pow(-p) * torch.exp(-tau / tau0)
-    scale = torch.where(hit, -energy * (p / tau + 1.0 / tau0) * tau / root.clamp_min(disc_min), 0.0)
-    return scale * (px + tau * ux), scale * (py + tau * uy)
+    a = torch.addcmul(ux * ux, uy, uy)
+    b = torch.addcmul(px * ux, py, uy)
+    c = (torch.addcmul(px * px, py, py) if dist2 is None else dist2) - radius_sum * radius_sum
+    disc = torch.addcmul(b * b, a, c, value=-1.0)
+    # The floor on disc (not 0) and the cap on τ keep every entry, hit or not, away from the
+    # CPU's slow paths (sqrt of 0, exp underflowing to subnormals), which cost far more than
+    # the arithmetic; neither changes a pair that contributes anything representable.
+    root = disc.clamp_min(_DISC_FLOOR).sqrt()
+    # c / (root − b) is the stable form of (−b − root) / a.
+    tau_far = _Q_FAR * tau0
+    tau = (c.clamp_min(0.0) / (root - b).clamp_min(TINY)).clamp(tau_min, tau_far)
+    # A pair farther than tau_far from contact is a miss: e^{-τ/τ0} < e^{-600} is below any
+    # sum it could join.
+    hit = (b < 0) & (disc > 0) & (tau < tau_far)
+    if weight is not None:
+        hit &= weight
+    # k τ^{-p} e^{-τ/τ0} (p/τ + 1/τ0) τ = k e^{-τ/τ0} (p + τ/τ0) τ^{-p}; misses are zeroed by a
+    # 0/1 factor, several times cheaper than ``where`` on CPU.
+    q = tau / tau0
+    scale = (q.neg().exp() * (q + p) * tau.pow(-p)) / root.clamp_min(disc_min) * (hit.to(tau.dtype) * -k)
+    return scale * torch.addcmul(px, tau, ux), scale * torch.addcmul(py, tau, uy)
 
 
-def neighbour_candidates(px: torch.Tensor, py: torch.Tensor, alive: torch.Tensor, cell: float, dense: bool,
-                grid_shape: tuple[int, int]) -> tuple[torch.Tensor, torch.Tensor]:
-    """Candidate neighbours: every slot (dense), or the 3×3 cells of a uniform grid.
+def neighbour_candidates(px: torch.Tensor, py: torch.Tensor, alive: torch.Tensor, cell: float,
+                         grid_shape: tuple[int, int]) -> tuple[torch.Tensor, torch.Tensor]:
+    """Candidate neighbours from the 3×3 cells around each agent's cell of a uniform grid.
 
     Returns:
-        ``(flat, mask)``: flat indices ``e * N + j`` of candidates and which are alive others.
-        Every pair closer than ``cell`` is among the candidates.
+        ``(slot, mask)``: slot indices ``j`` (within the same environment) of candidates, and
+        which are alive others. Every pair closer than ``cell`` is among the candidates.
 
     Shapes:
         px, py, alive: [E, N] -> [E, N, K], [E, N, K]
@@ -159,11 +183,7 @@ def neighbour_candidates(px: torch.Tensor, py: torch.Tensor, alive: torch.Tensor
     e, n = alive.shape
     device = alive.device
     env = torch.arange(e, device=device).unsqueeze(1)
-    own = (env * n + torch.arange(n, device=device)).unsqueeze(-1)  # [E, N, 1]
-    if dense:
-        flat = (env * n).unsqueeze(-1) + torch.arange(n, device=device)
-        flat = flat.expand(e, n, n)
-        return flat, alive.unsqueeze(2) & alive.unsqueeze(1) & (flat != own)
+    own = torch.arange(n, device=device).expand(e, n).unsqueeze(-1)  # [E, N, 1]
     gx, gy = grid_shape
     cx = (px / cell).floor().long().clamp(0, gx - 1)
     cy = (py / cell).floor().long().clamp(0, gy - 1)
@@ -181,6 +201,108 @@ def neighbour_candidates(px: torch.Tensor, py: torch.Tensor, alive: torch.Tensor
     slot = torch.arange(capacity, device=device)
     pos = (starts[nb_cell].unsqueeze(-1) + slot).clamp_max(e * n - 1)  # [E, N, 9, C]
     valid = (slot < counts[nb_cell].unsqueeze(-1)).reshape(e, n, -1)
-    flat = order[pos].reshape(e, n, -1)
-    mask = valid & (flat != own) & alive.unsqueeze(-1)
-    return torch.where(mask, flat, own), mask
+    # A cell holds one environment's agents only, so flat index mod N is the slot.
+    local = (order[pos] % max(n, 1)).reshape(e, n, -1)
+    mask = valid & (local != own) & alive.unsqueeze(-1)
+    return torch.where(mask, local, own), mask
+
+
+@dataclass
+class Pairs:
+    """A compact neighbour list: the partners ``j`` of every agent ``i`` within the neighbour
+    cutoff, in ascending slot order, padded to the largest count in the batch.
+
+    Padding has ``d2 = FAR2`` (so it is never within any radius and its normal is ~0); its
+    ``dp`` is finite and ``valid`` is False. Whatever ``K`` the batch needs, an environment's real entries are the
+    same and in the same order.
+
+    Shapes:
+        slot, valid, dpx, dpy, d2, dist: [E, N, K] (``dp = p_i − p_j``, ``d2 = |dp|²``)
+    """
+
+    slot: Tensor
+    valid: Tensor
+    dpx: Tensor
+    dpy: Tensor
+    d2: Tensor
+    dist: Tensor
+
+    def take(self, x: Tensor) -> Tensor:
+        """A per-agent quantity at every partner. Shapes: [E, N] -> [E, N, K]."""
+        return take_rows(x, self.slot)
+
+
+def neighbour_pairs(px: Tensor, py: Tensor, alive: Tensor, cutoff: float, dense: bool,
+                    grid_shape: tuple[int, int]) -> Pairs:
+    """Every pair of alive agents closer than ``cutoff``, as compact per-agent lists.
+
+    Dense: every slot is a candidate, with no mask, so dead slots must be placed farther than
+    ``cutoff`` from everyone; with tens of agents the [E, N, N] block is cheaper than any
+    search. Otherwise candidates come from the uniform grid (``neighbour_candidates``).
+
+    Shapes:
+        px, py, alive: [E, N] -> Pairs of [E, N, K]
+    """
+    e, n = alive.shape
+    if dense:
+        dpx, dpy = px.unsqueeze(2) - px.unsqueeze(1), py.unsqueeze(2) - py.unsqueeze(1)
+        d2 = dpx * dpx + dpy * dpy
+        # An agent is not its own partner; padding points at itself and so reads as a
+        # partner far away.
+        d2.diagonal(dim1=1, dim2=2).fill_(FAR2)
+        order, valid = compact(d2 < cutoff * cutoff, torch.arange(n, device=px.device).unsqueeze(1))
+        slot, pick = order, d2.gather(2, order)
+    else:
+        cand, mask = neighbour_candidates(px, py, alive, cutoff, grid_shape)
+        dpx, dpy = px.unsqueeze(2) - take_rows(px, cand), py.unsqueeze(2) - take_rows(py, cand)
+        d2 = dpx * dpx + dpy * dpy
+        order, valid = compact(mask & (d2 < cutoff * cutoff), 0)
+        slot, pick = cand.gather(2, order), torch.where(valid, d2.gather(2, order), FAR2)
+    return Pairs(slot, valid, dpx.gather(2, order), dpy.gather(2, order), pick, pick.sqrt())
+
+
+def take_rows(x: Tensor, slot: Tensor) -> Tensor:
+    """``x[e, slot[e, i, k]]``. Shapes: x [E, N], slot [E, N, K] -> [E, N, K]."""
+    e, n, k = slot.shape
+    return x.gather(1, slot.reshape(e, n * k)).view(e, n, k)
+
+
+def compact(keep: Tensor, fill: Tensor | int) -> tuple[Tensor, Tensor]:
+    """Indices of the True entries of every row, in ascending order, padded with ``fill`` to
+    the largest count (one synchronisation).
+
+    A running count gives each kept entry its column; a scatter-min writes it there (the
+    entries after it that share the column, not kept, carry larger indices and lose). Stable
+    by construction and several times cheaper than a sort on CPU.
+
+    Returns:
+        ``(order, valid)``: column indices into ``keep``'s last axis and which are real.
+
+    Shapes:
+        keep: [E, N, C], fill: broadcasts to [E, N, 1] -> [E, N, K], [E, N, K]
+    """
+    e, n, cols = keep.shape
+    rank = keep.cumsum(2)  # [E, N, C]: the 1-based column of a kept entry; column 0 takes the rest
+    count = rank[..., -1:] if cols else torch.zeros((e, n, 1), dtype=torch.long, device=keep.device)
+    k = max(int(count.max()), 1) if count.numel() else 1
+    order = torch.full((e, n, k + 1), cols, dtype=torch.long, device=keep.device)
+    if cols:
+        index = torch.arange(cols, device=keep.device).expand_as(rank)
+        order = order.scatter_reduce_(2, rank, index, "amin")
+    order = order[..., 1:]
+    valid = torch.arange(1, k + 1, device=keep.device) <= count
+    return torch.where(valid, order, fill).contiguous(), valid
+
+
+def row_sum(x: Tensor) -> Tensor:
+    """Sum over the last axis, term by term in order. ``sum`` groups terms by the row length,
+    which for padded neighbour lists the whole batch sets; a running sum gives a row the same
+    bits whatever its padding (trailing zeros add nothing). Shapes: [..., K] -> [...]"""
+    return x.cumsum(-1)[..., -1]
+
+
+def clip(x: Tensor, y: Tensor, limit: float) -> tuple[Tensor, Tensor]:
+    """Scale vectors longer than ``limit`` back onto the disc. Shapes: [...] -> [...], [...]."""
+    # limit / max(norm, limit) is exactly 1 inside the disc and limit / norm outside.
+    factor = limit / torch.addcmul(x * x, y, y).sqrt_().clamp_min_(limit)
+    return x * factor, y * factor

@@ -19,8 +19,9 @@ Method, an implicit-crowds style integrator (Karamouzas et al. 2017) in three st
    agents in contact slide along each other and along walls, and a blocked agent blocks
    nobody else's motion: no contact cluster is frozen together (DESIGN §7).
 3. Guarantee: an exact check along the motion (closed-form pair and segment–rectangle
-   distances). Should rounding leave a violation, only the agents involved halve their step,
-   and are stopped after ``max_halvings``; all-still is feasible, so this terminates.
+   distances, skipped when the constraints' own half-planes already bound every motion clear).
+   Should rounding leave a violation, only the agents involved halve their step, and are
+   stopped after ``max_halvings``; all-still is feasible, so this terminates.
 """
 
 from __future__ import annotations
@@ -110,42 +111,28 @@ class NavigatorConfig:
 
 
 @dataclass
-class _Pairs:
-    """A compact neighbour list: the partners ``j`` of every agent ``i``, in no order.
+class _Frame:
+    """Geometry of the start positions shared by every stage of one step.
+
+    The constraint stage and the check use the same outward unit normals: agent–agent along
+    ``dp`` (a fixed axis for coincident centres), agent–rectangle along the offset from the
+    rectangle's closest point (the sentinel rectangle is far away and never binds).
 
     Shapes:
-        flat, mask, dpx, dpy, dist: [E, N, K] (flat index ``e * N + j``, ``dp = p_i − p_j``;
-        entries outside ``mask`` are padding)
+        px, py: [E, N]; pairs, sensed, nx, ny: [E, N, K]; rect (4×), ox, oy, onx, ony,
+        o_dist: [E, N, Kr]
     """
 
-    flat: torch.Tensor
-    mask: torch.Tensor
-    dpx: torch.Tensor
-    dpy: torch.Tensor
-    dist: torch.Tensor
-
-    def take(self, x: torch.Tensor) -> torch.Tensor:
-        """A per-agent quantity at every partner. Shapes: [E, N] -> [E, N, K]."""
-        return x.reshape(-1)[self.flat]
-
-    def within(self, radius: float) -> _Pairs:
-        """The partners closer than ``radius``, compacted to the largest count (one sync)."""
-        keep = self.mask & (self.dist < radius)
-        k = max(int(keep.sum(2).max()), 1) if keep.numel() else 1
-        order = torch.argsort((~keep).to(torch.uint8), dim=2, stable=True)[..., :k]
-        # Padding keeps whatever slot it lands on: every use is masked.
-        return _Pairs(*(t.gather(2, order) for t in (self.flat, keep, self.dpx, self.dpy, self.dist)))
-
-
-@dataclass
-class _Frame:
-    """Geometry of the start positions shared by every stage of one step."""
-
-    px: torch.Tensor       # [E, N]
+    px: torch.Tensor
     py: torch.Tensor
-    sensed: _Pairs         # partners within the sensing radius (anticipation)
-    contact: _Pairs        # partners that can be touched within one step (constraints)
-    rect: tuple            # 4 × [E, N, Kr] rectangles near each agent's block
+    pairs: collide.Pairs
+    sensed: torch.Tensor
+    rect: tuple
+    nx: torch.Tensor
+    ny: torch.Tensor
+    onx: torch.Tensor
+    ony: torch.Tensor
+    o_dist: torch.Tensor
 
 
 class Simulator:
@@ -180,11 +167,12 @@ class Simulator:
             hits = np.flatnonzero(near[cell])
             table[cell, : len(hits)] = hits
         padded = np.concatenate([rects, np.full((1, 4), -1e6)])
-        self._rects = torch.as_tensor(padded, device=self.device).T.contiguous()  # [4, R+1]
-        self._rect_table = torch.as_tensor(table, dtype=torch.long, device=self.device)
+        # Corners of those rectangles per cell, coordinate first: [4, W*H, Kr].
+        self._rect_of_cell = torch.as_tensor(padded[table].transpose(2, 0, 1).copy(), device=self.device)
         self._cell = max(config.sensing_radius, config.contact_reach)
         self._grid = (max(math.ceil(self.width / self._cell), 1), max(math.ceil(self.height / self._cell), 1))
         self._angle_of_slot: dict[int, tuple[torch.Tensor, torch.Tensor]] = {}
+        self._park: dict[int, torch.Tensor] = {}
 
     def _check(self, state: CrowdState, desired: torch.Tensor | None = None) -> None:
         pos, vel, alive = state.positions, state.velocities, state.alive
@@ -200,18 +188,37 @@ class Simulator:
         assert alive.device == self.device, f"alive is on {alive.device}, the simulator on {self.device}"
 
     def _frame(self, positions: torch.Tensor, alive: torch.Tensor) -> _Frame:
+        """Pairs, obstacle normals and distances at the start of a step."""
         cfg = self.config
-        px = torch.where(alive, positions[..., 0], 0.0)
-        py = torch.where(alive, positions[..., 1], 0.0)
-        flat, mask = collide.neighbour_candidates(px, py, alive, self._cell, alive.shape[1] <= cfg.dense_max_agents, self._grid)
-        dpx = px.unsqueeze(2) - px.reshape(-1)[flat]
-        dpy = py.unsqueeze(2) - py.reshape(-1)[flat]
-        every = _Pairs(flat, mask, dpx, dpy, (dpx * dpx + dpy * dpy).sqrt())
-        sensed = every.within(cfg.sensing_radius)
+        e, n = alive.shape
+        # Dead slots are parked far from the map and from each other, so no pair mask is needed.
+        p = torch.where(alive.unsqueeze(-1), positions, self._parking(n)).permute(2, 0, 1).contiguous()
+        px, py = p[0], p[1]
+        pairs = collide.neighbour_pairs(px, py, alive, self._cell, n <= cfg.dense_max_agents, self._grid)
+        inv = 1.0 / pairs.dist
+        nx, ny = pairs.dpx * inv, pairs.dpy * inv
+        if bool((pairs.d2 == 0).any()):
+            # Coincident centres (infeasible input only) get a fixed axis, opposite for i and j.
+            coincident = pairs.d2 == 0
+            later = pairs.slot > torch.arange(n, device=self.device).unsqueeze(1)
+            nx = torch.where(coincident, torch.where(later, 1.0, -1.0), nx)
+            ny = torch.where(coincident, 0.0, ny)
         bx = px.floor().long().clamp(0, self.width - 1)
         by = py.floor().long().clamp(0, self.height - 1)
-        rect = tuple(self._rects[:, self._rect_table[bx * self.height + by]].unbind(0))
-        return _Frame(px, py, sensed, sensed.within(cfg.contact_reach), rect)
+        rect = self._rect_of_cell.index_select(1, (bx * self.height + by).view(-1)).view(4, e, n, -1).unbind(0)
+        ox, oy = collide.point_rect_offset(px.unsqueeze(2), py.unsqueeze(2), rect)
+        o_dist = (ox * ox + oy * oy).sqrt()
+        o_inv = 1.0 / o_dist.clamp_min(collide.TINY)
+        return _Frame(px, py, pairs, pairs.dist < cfg.sensing_radius, rect, nx, ny, ox * o_inv, oy * o_inv, o_dist)
+
+    def _parking(self, n: int) -> torch.Tensor:
+        """Where dead slots are put for the pair search: a row far below the map, spaced
+        wider than the neighbour cutoff. Shapes: -> [N, 2]"""
+        if n not in self._park:
+            spacing = 2 * self._cell + 1
+            x = -spacing * torch.arange(1, n + 1, dtype=torch.float64, device=self.device)
+            self._park[n] = torch.stack((x, torch.full_like(x, -1e6)), -1)
+        return self._park[n]
 
     def step(self, state: CrowdState, desired: torch.Tensor) -> CrowdState:
         """Advance one step towards the desired displacements without any collision.
@@ -228,6 +235,14 @@ class Simulator:
             desired: [E, N, 2]
         """
         self._check(state, desired)
+        # Inference mode skips autograd bookkeeping on the few hundred small operations of a
+        # step (about 15% of it on CPU); what leaves it is made a normal tensor again below.
+        with torch.inference_mode():
+            disp = self._displacements(state, desired)
+        return CrowdState(positions=state.positions + disp, velocities=disp.clone(), alive=state.alive)
+
+    def _displacements(self, state: CrowdState, desired: torch.Tensor) -> torch.Tensor:
+        """The collision-free displacements of one step. Shapes: -> [E, N, 2]"""
         cfg = self.config
         alive = state.alive
         f = self._frame(state.positions, alive)
@@ -235,16 +250,15 @@ class Simulator:
         wx, wy = want[..., 0], want[..., 1]
         # Only agents with someone to be symmetric with are perturbed, so a lone agent moves
         # exactly as desired.
-        crowded = alive & f.sensed.mask.any(2)
+        crowded = alive & f.sensed.any(2)
         cos, sin = self._turns(alive.shape[1])
         vx = torch.where(alive, torch.where(crowded, cos * wx - sin * wy, wx), 0.0)
         vy = torch.where(alive, torch.where(crowded, sin * wx + cos * wy, wy), 0.0)
-        vx, vy = _clip(vx, vy, cfg.v_max)
+        vx, vy = collide.clip(vx, vy, cfg.v_max)
         dx, dy = self._anticipate(f, vx, vy)
-        dx, dy = self._project(f, dx, dy)
+        dx, dy = self._project(f, dx, dy).unbind(0)
         dx, dy = self._backtrack(f, torch.where(alive, dx, 0.0), torch.where(alive, dy, 0.0))
-        disp = torch.stack((dx, dy), -1)
-        return CrowdState(positions=state.positions + disp, velocities=disp, alive=alive)
+        return torch.stack((dx, dy), -1)
 
     def _turns(self, n: int) -> tuple[torch.Tensor, torch.Tensor]:
         """Fixed per-slot rotations in ``±perturbation``: a uniform rotation would keep the
@@ -261,73 +275,75 @@ class Simulator:
         cfg = self.config
         if cfg.ttc_iterations == 0:
             return vx, vy
-        pairs = f.sensed
+        pairs = f.pairs
         cap = cfg.avoidance_cap * cfg.v_max / cfg.dt
         sx, sy = vx / cfg.dt, vy / cfg.dt
         ux, uy = sx, sy
         for it in range(cfg.ttc_iterations):
             gx, gy = collide.ttc_energy_gradient(
                 pairs.dpx, pairs.dpy, ux.unsqueeze(2) - pairs.take(ux), uy.unsqueeze(2) - pairs.take(uy),
-                2 * cfg.radius, cfg.k, cfg.tau0, cfg.p, cfg.tau_min, cfg.disc_min)
-            ax, ay = _clip(-torch.where(pairs.mask, gx, 0.0).sum(2) / cfg.xi,
-                           -torch.where(pairs.mask, gy, 0.0).sum(2) / cfg.xi, cap)
+                2 * cfg.radius, cfg.k, cfg.tau0, cfg.p, cfg.tau_min, cfg.disc_min, weight=f.sensed, dist2=pairs.d2)
+            ax, ay = collide.clip(collide.row_sum(gx) / -cfg.xi, collide.row_sum(gy) / -cfg.xi, cap)
             ux, uy = (sx + ax, sy + ay) if it == 0 else (0.5 * (ux + sx + ax), 0.5 * (uy + sy + ay))
-        return _clip(ux * cfg.dt, uy * cfg.dt, cfg.v_max)
+        return collide.clip(ux * cfg.dt, uy * cfg.dt, cfg.v_max)
 
     def _project(self, f: _Frame, dx, dy):
         """Per-agent projection onto the half-planes that make the whole motion safe."""
         cfg = self.config
-        r = cfg.radius
-        c = f.contact
-        # Coincident centres (infeasible input only) get a fixed axis, opposite for i and j.
-        e, n = dx.shape
-        own = torch.arange(e * n, device=dx.device).view(e, n, 1)
-        apart = c.dist > 0
-        inv = 1.0 / c.dist.clamp_min(collide.TINY)
-        nx = torch.where(apart, c.dpx * inv, torch.where(c.flat > own, 1.0, -1.0))
-        ny = torch.where(apart, c.dpy * inv, 0.0)
+        r, relax, spin = cfg.radius, cfg.relaxation, cfg.contact_spin
         # Each agent may close half of a pair's gap (reciprocal responsibility, as in ORCA):
         # the constraints decouple per agent, so shrinking one agent's step never breaks a
-        # partner's, and no cluster has to be frozen together.
-        gap = torch.where(c.mask, 0.5 * (c.dist - 2 * r).clamp_min(0.0), math.inf)
-        # A tangential share of the correction turns both agents the same way round each other.
-        spin = cfg.contact_spin
-        pushx, pushy = cfg.relaxation * (nx - spin * ny), cfg.relaxation * (ny + spin * nx)
-        ox, oy = collide.point_rect_offset(f.px.unsqueeze(2), f.py.unsqueeze(2), f.rect)
-        o_dist = (ox * ox + oy * oy).sqrt()
-        o_inv = 1.0 / o_dist.clamp_min(collide.TINY)
-        onx, ony = ox * o_inv, oy * o_inv
-        o_gap = (o_dist - r).clamp_min(0.0)
-        lox, loy = (r - f.px).clamp_max(0.0), (r - f.py).clamp_max(0.0)
-        hix, hiy = (self.width - r - f.px).clamp_min(0.0), (self.height - r - f.py).clamp_min(0.0)
+        # partner's, and no cluster has to be frozen together. Pairs beyond contact reach
+        # have a gap above v_max and never bind; padding has an infinite gap.
+        # A tangential share of a pair's correction turns both agents the same way round each
+        # other; walls and obstacles push along their normal. Both kinds of half-plane go into
+        # one list, so a sweep is a handful of tensor operations.
+        nx = torch.cat((f.nx, f.onx), 2)
+        ny = torch.cat((f.ny, f.ony), 2)
+        gap = torch.cat((0.5 * (f.pairs.dist - 2 * r).clamp_min(0.0), (f.o_dist - r).clamp_min(0.0)), 2)
+        # Components first ([2, E, N, ...]): one product, one running sum and one clamp move
+        # both components of every agent, and each component stays contiguous.
+        push = relax * torch.stack((torch.cat((f.nx - spin * f.ny, f.onx), 2),
+                                    torch.cat((f.ny + spin * f.nx, f.ony), 2)))
+        lo = torch.stack(((r - f.px).clamp_max(0.0), (r - f.py).clamp_max(0.0)))
+        hi = torch.stack(((self.width - r - f.px).clamp_min(0.0), (self.height - r - f.py).clamp_min(0.0)))
+        d = torch.stack((dx, dy))
         for _ in range(cfg.projection_iterations):
-            viol = (-(dx.unsqueeze(2) * nx + dy.unsqueeze(2) * ny) - gap).clamp_min(0.0)
-            o_viol = (-(dx.unsqueeze(2) * onx + dy.unsqueeze(2) * ony) - o_gap).clamp_min(0.0)
-            dx = dx + (viol * pushx).sum(2) + cfg.relaxation * (o_viol * onx).sum(2)
-            dy = dy + (viol * pushy).sum(2) + cfg.relaxation * (o_viol * ony).sum(2)
-            dx, dy = _clip(torch.minimum(torch.maximum(dx, lox), hix),
-                           torch.minimum(torch.maximum(dy, loy), hiy), cfg.v_max)
+            # Minus the violation of every half-plane n·d ≥ −gap (0 where it holds).
+            short = torch.addcmul(gap, d[0].unsqueeze(2), nx).addcmul_(d[1].unsqueeze(2), ny).clamp_max_(0.0)
+            d = (d - collide.row_sum(short * push)).clamp(lo, hi)
+            d = d * (cfg.v_max / torch.addcmul(d[0] * d[0], d[1], d[1]).sqrt_().clamp_min_(cfg.v_max))
         # What the sweeps left violated is removed by the largest feasible scale of each
         # agent's own step (closed form; scaling keeps the box and the disc).
-        closing = -(dx.unsqueeze(2) * nx + dy.unsqueeze(2) * ny)
-        o_closing = -(dx.unsqueeze(2) * onx + dy.unsqueeze(2) * ony)
-        ratio = torch.cat((torch.where(closing > gap, gap / closing.clamp_min(collide.TINY), 1.0),
-                           torch.where(o_closing > o_gap, o_gap / o_closing.clamp_min(collide.TINY), 1.0)), 2)
-        scale = ratio.amin(2).clamp(0.0, 1.0)
-        return dx * scale, dy * scale
+        closing = -torch.addcmul(d[0].unsqueeze(2) * nx, d[1].unsqueeze(2), ny)
+        ratio = torch.where(closing > gap, gap / closing.clamp_min(collide.TINY), 1.0)
+        return d * ratio.amin(2).clamp(0.0, 1.0)
 
     def _violators(self, f: _Frame, dx, dy) -> torch.Tensor:
-        """Agents whose motion breaks a constraint somewhere along the step. Shapes: -> [E, N]"""
+        """Agents whose motion breaks a constraint somewhere along the step. Shapes: -> [E, N]
+
+        The exact closed forms are evaluated only when a cheap sufficient test fails for some
+        agent: the distance to a convex set is at least the signed distance to any separating
+        line, here the constraint stage's own, ``n·(q − c)``, which is linear along the motion,
+        so its smaller end value bounds the whole step from below.
+        """
         cfg = self.config
         r, tol = cfg.radius, cfg.tolerance
-        c = f.contact
-        along = collide.pair_min_distance(c.dpx, c.dpy, dx.unsqueeze(2) - c.take(dx), dy.unsqueeze(2) - c.take(dy))
+        c = f.pairs
+        rx, ry = dx.unsqueeze(2) - c.take(dx), dy.unsqueeze(2) - c.take(dy)
         # Never worse than the start: an already-infeasible pair may stay, not close in.
-        bad = (c.mask & (along < (c.dist - 1e-12).clamp_max(2 * r - tol))).any(2)
-        qx, qy = f.px.unsqueeze(2), f.py.unsqueeze(2)
-        start_o = collide.point_rect_distance(qx, qy, f.rect)
-        along_o = collide.segment_rect_distance(qx, qy, dx.unsqueeze(2), dy.unsqueeze(2), f.rect)
-        bad = bad | (along_o < (start_o - 1e-12).clamp_max(r - tol)).any(2)
+        limit = (c.dist - 1e-12).clamp_max(2 * r - tol)
+        o_limit = (f.o_dist - 1e-12).clamp_max(r - tol)
+        ux, uy = dx.unsqueeze(2), dy.unsqueeze(2)
+        # The bounds carry a margin far above their rounding, so a pass is a pass exactly.
+        loose = c.valid & (c.dist + (rx * f.nx + ry * f.ny) < limit + 1e-12)
+        o_loose = f.o_dist + (ux * f.onx + uy * f.ony) < o_limit + 1e-12
+        bad = torch.zeros_like(f.px, dtype=torch.bool)
+        if bool(loose.any() | o_loose.any()):
+            along = collide.pair_min_distance(c.dpx, c.dpy, rx, ry)
+            bad = (c.valid & (along < limit)).any(2)
+            qx, qy = f.px.unsqueeze(2), f.py.unsqueeze(2)
+            bad |= (collide.segment_rect_distance(qx, qy, ux, uy, f.rect) < o_limit).any(2)
         # The map is convex and the motion straight: the end point decides.
         for start, end, size in ((f.px, f.px + dx, self.width), (f.py, f.py + dy, self.height)):
             bad = bad | (end < (start - 1e-12).clamp_max(r - tol))
@@ -367,9 +383,9 @@ class Simulator:
         disp = torch.zeros_like(before.positions) if after is None else after.positions - before.positions
         dx = torch.where(before.alive, disp[..., 0], 0.0)
         dy = torch.where(before.alive, disp[..., 1], 0.0)
-        c = f.sensed
+        c = f.pairs
         along = collide.pair_min_distance(c.dpx, c.dpy, dx.unsqueeze(2) - c.take(dx), dy.unsqueeze(2) - c.take(dy))
-        pair = torch.where(c.mask, along, math.inf).flatten(1)
+        pair = torch.where(c.valid, along, math.inf).flatten(1)
         qx, qy = f.px.unsqueeze(2), f.py.unsqueeze(2)
         obst = collide.segment_rect_distance(qx, qy, dx.unsqueeze(2), dy.unsqueeze(2), f.rect)
         walls = torch.stack((f.px, f.py, self.width - f.px, self.height - f.py), -1)
@@ -377,9 +393,3 @@ class Simulator:
         wall = torch.where(before.alive.unsqueeze(-1), torch.cat((obst, walls, ends), -1), math.inf).flatten(1)
         inf = torch.full((pair.shape[0], 1), math.inf, dtype=torch.float64, device=self.device)
         return torch.cat((pair, inf), 1).amin(1), torch.cat((wall, inf), 1).amin(1)
-
-def _clip(x: torch.Tensor, y: torch.Tensor, limit: float) -> tuple[torch.Tensor, torch.Tensor]:
-    """Scale vectors longer than ``limit`` back onto the disc. Shapes: [...] -> [...], [...]."""
-    norm = (x * x + y * y).sqrt()
-    factor = torch.where(norm > limit, limit / norm.clamp_min(collide.TINY), 1.0)
-    return x * factor, y * factor

@@ -87,16 +87,43 @@ def _separation(pos: torch.Tensor, alive: torch.Tensor, limit: float) -> tuple[t
     """Smallest distance between two alive agents, and the number of pairs closer than ``limit``.
 
     An independent check of the navigator's guarantee, kept in the loop so that every metric
-    report carries it.
+    report carries it: every pair, by brute force. Dead slots are parked far apart instead of
+    masked (a masked select costs more than the distances on CPU).
 
     Shapes:
         pos: [E, N, 2], alive: [E, N] -> [E], [E]
     """
-    d = torch.cdist(pos, pos)
-    pair = alive.unsqueeze(2) & alive.unsqueeze(1)
-    pair &= torch.ones(pair.shape[1:], dtype=torch.bool).triu(1)
-    d = torch.where(pair, d, torch.inf)
-    return d.flatten(1).amin(1), (d < limit).flatten(1).sum(1)
+    n = pos.shape[1]
+    with torch.inference_mode():  # nothing here needs autograd's bookkeeping
+        park = torch.arange(n, dtype=pos.dtype).unsqueeze(1) * torch.tensor([-1e6, 1e6], dtype=pos.dtype) - 1e6
+        q = torch.where(alive.unsqueeze(-1), pos, park)
+        d = torch.cdist(q, q)
+        d.diagonal(dim1=1, dim2=2).fill_(torch.inf)
+        return d.amin((1, 2)).clone(), ((d < limit).sum((1, 2)) // 2).clone()
+
+
+def _spawners(pos: torch.Tensor, alive: torch.Tensor, spots: torch.Tensor, allowed: torch.Tensor,
+              clash: torch.Tensor | None, limit: float) -> torch.Tensor:
+    """Which of a step's candidate spawns happen, candidates ranked in each environment's order.
+
+    The result is exactly that of trying the candidates one by one: a spot must be ``limit``
+    clear of every alive agent and of every earlier candidate that spawned (``clash``, None
+    when no two spots of this step are that close), and spawns stop when the slots run out.
+
+    Shapes:
+        pos: [E, N, 2], alive: [E, N], spots: [E, G, 2], allowed: [E, G], clash: [E, G, G]
+        (``clash[e, k, k']``: spot k is too close to an earlier spot k') -> [E, G] bool
+    """
+    dx = pos[..., 0].unsqueeze(1) - spots[..., 0].unsqueeze(2)  # [E, G, N]
+    dy = pos[..., 1].unsqueeze(1) - spots[..., 1].unsqueeze(2)
+    ok = allowed & ~(((dx * dx + dy * dy).sqrt() < limit) & alive.unsqueeze(1)).any(2)
+    if clash is not None:
+        for k in range(1, ok.shape[1]):
+            ok[:, k] &= ~(clash[:, k, :k] & ok[:, :k]).any(1)
+    # A candidate refused for lack of a slot leaves every later one without a slot too, so
+    # the slot limit is a cut of the ranked list.
+    room = alive.shape[1] - alive.sum(1, keepdim=True)
+    return ok & (ok.cumsum(1) <= room)
 
 
 def rollout(
@@ -141,7 +168,14 @@ def rollout(
     spots = torch.where(clear.unsqueeze(-1), spots, starts.expand_as(spots))
     spot_sd = world.graph.sd(spots, goal_ids.expand(spots.shape[:-1]))  # [E, T, G]
 
-    env = torch.arange(n_env)
+    # Candidates in each environment's own order of groups, per step: the k-th group to try,
+    # its spot and SD, and which earlier spots of the same step it is too close to.
+    rank_spots = spots.gather(2, order.unsqueeze(-1).expand_as(spots))  # [E, T, G, 2]
+    rank_sd = spot_sd.gather(2, order)  # [E, T, G]
+    between = torch.linalg.vector_norm(rank_spots.unsqueeze(-2) - rank_spots.unsqueeze(-3), dim=-1)
+    clash = (between < 2 * r).tril(-1)  # [E, T, G, G]
+    may_clash = clash.flatten(2).any(2).any(0).tolist()  # [T]
+
     pos = torch.zeros((n_env, n_slots, 2), dtype=torch.float64)
     vel = torch.zeros_like(pos)
     alive = torch.zeros((n_env, n_slots), dtype=torch.bool)
@@ -157,22 +191,23 @@ def rollout(
     frames = [] if config.record else None
 
     for t in range(horizon):
-        for k in range(n_groups):
-            g = order[:, t, k]  # [E]
-            p = spots[env, t, g]  # [E, 2]
-            gap = torch.where(alive, torch.linalg.vector_norm(pos - p.unsqueeze(1), dim=-1), torch.inf).amin(1)
-            slot = torch.argmax((~alive).to(torch.uint8), dim=1)
-            ok = (gap >= 2 * r) & (alive.sum(1) < n_slots) & (spawned[env, g] < cap[g])
-            e_ok, s_ok, g_ok = env[ok], slot[ok], g[ok]
-            pos[e_ok, s_ok] = p[ok]
-            vel[e_ok, s_ok] = 0.0
-            alive[e_ok, s_ok] = True
-            group[e_ok, s_ok] = g_ok
-            birth[e_ok, s_ok] = t
-            sd0[e_ok, s_ok] = spot_sd[e_ok, t, g_ok]
-            best[e_ok, s_ok] = spot_sd[e_ok, t, g_ok]
-            last_progress[e_ok, s_ok] = t
-            spawned[e_ok, g_ok] += 1
+        g_rank = order[:, t]  # [E, G]
+        allowed = spawned.gather(1, g_rank) < cap[g_rank]
+        spawn = _spawners(pos, alive, rank_spots[:, t], allowed, clash[:, t] if may_clash[t] else None, 2 * r)
+        if bool(spawn.any()):
+            e_s, k_s = torch.nonzero(spawn, as_tuple=True)  # by environment, then rank
+            # The j-th spawner of an environment takes its j-th dead slot.
+            nth = spawn.cumsum(1)[e_s, k_s].unsqueeze(1)
+            s_s = torch.searchsorted((~alive).cumsum(1)[e_s], nth).squeeze(1)
+            g_s = g_rank[e_s, k_s]
+            pos[e_s, s_s] = rank_spots[e_s, t, k_s]
+            vel[e_s, s_s] = 0.0
+            alive = alive.index_put((e_s, s_s), torch.ones_like(e_s, dtype=torch.bool))  # hooks may keep the old
+            group[e_s, s_s] = g_s
+            birth[e_s, s_s] = t
+            sd0[e_s, s_s] = best[e_s, s_s] = rank_sd[e_s, t, k_s]
+            last_progress[e_s, s_s] = t
+            spawned[e_s, g_s] += 1
 
         gid = goal_ids[group]
         desired = torch.where(alive.unsqueeze(-1), policy(pos, gid), 0.0)

@@ -75,6 +75,41 @@ def point_rect_distance(qx: Tensor, qy: Tensor, rect: tuple[Tensor, ...]) -> Ten
     return (ox * ox + oy * oy).sqrt()
 
 
+def segment_rect_linf_distance(ax: Tensor, ay: Tensor, dx: Tensor, dy: Tensor,
+                               rect: tuple[Tensor, ...]) -> Tensor:
+    """Exact Chebyshev (L∞) distance between segments ``a + γ d`` and solid rectangles.
+
+    Agents keep an L∞ clearance ``r`` from obstacles: their configuration-space obstacles are
+    the rectangles inflated by ``r`` with square corners, exactly the ones the shortest-path
+    planner routes around (``sim.paths``), so every spot the navigator allows has a finite
+    ``SD``. Along the segment, ``max(gap_x(γ), gap_y(γ))`` is convex and piecewise linear; its
+    minimum lies at an end, a kink of one gap (the segment crossing a side's line) or where two
+    linear pieces of the gaps cross. All ten candidates are evaluated and the least is taken.
+
+    Shapes:
+        all [...] (broadcast) -> [...]
+    """
+    x0, y0, x1, y1 = rect
+    big = torch.finfo(torch.float64).max
+
+    def ratio(num: Tensor, den: Tensor) -> Tensor:
+        ok = den != 0
+        return torch.where(ok, num / torch.where(ok, den, 1.0), 0.0)
+
+    candidates = [
+        torch.zeros_like(ax + x0), torch.ones_like(ax + x0),
+        ratio(x0 - ax, dx), ratio(x1 - ax, dx), ratio(y0 - ay, dy), ratio(y1 - ay, dy),
+        ratio((x0 - ax) - (y0 - ay), dx - dy), ratio((x0 - ax) + (y1 - ay), dx + dy),
+        ratio((x1 - ax) + (y0 - ay), dx + dy), ratio((x1 - ax) - (y1 - ay), dx - dy),
+    ]
+    gamma = torch.stack(torch.broadcast_tensors(*candidates), -1).clamp(0.0, 1.0)
+    qx = ax.unsqueeze(-1) + gamma * dx.unsqueeze(-1)
+    qy = ay.unsqueeze(-1) + gamma * dy.unsqueeze(-1)
+    gx = torch.maximum(torch.maximum(x0.unsqueeze(-1) - qx, qx - x1.unsqueeze(-1)), torch.zeros_like(qx))
+    gy = torch.maximum(torch.maximum(y0.unsqueeze(-1) - qy, qy - y1.unsqueeze(-1)), torch.zeros_like(qy))
+    return torch.maximum(gx, gy).nan_to_num(big).amin(-1)
+
+
 def segment_rect_distance(ax: Tensor, ay: Tensor, dx: Tensor, dy: Tensor,
                           rect: tuple[Tensor, ...]) -> Tensor:
     """Exact distance between segments ``a + γ d`` and solid rectangles.

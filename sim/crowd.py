@@ -1,8 +1,10 @@
 """Batched collision-free local navigation (paper Eq. 1).
 
 ``Simulator.step`` moves every alive agent as close to its desired displacement as the
-constraints allow: no two discs of radius ``r`` overlap and no disc enters an obstacle or
-leaves the map, at the end of the step and along the straight motion in between.
+constraints allow: no two discs of radius ``r`` overlap, no agent centre comes within L∞
+distance ``r`` of an obstacle (a square footprint against obstacles, so the navigator's free
+space is exactly the shortest-path planner's) and nobody leaves the map, at the end of the step
+and along the straight motion in between.
 
 Method, an implicit-crowds style integrator (Karamouzas et al. 2017) in three stages:
 
@@ -13,12 +15,12 @@ Method, an implicit-crowds style integrator (Karamouzas et al. 2017) in three st
    collision freedom. A pair at distance ``ρ ≥ 2r`` with unit normal ``n`` may close at most
    its gap, ``n·(d_i − d_j) ≥ −(ρ − 2r)``, which keeps ``|Δp + γΔd| ≥ 2r`` for all ``γ``;
    each agent takes half of it (``n·d_i ≥ −(ρ − 2r)/2``, ORCA's reciprocity), so the
-   constraints decouple per agent. The same half-plane against the closest point of each
-   rectangle, and a box for the boundary. A few projection sweeps, then each agent scales its
+   constraints decouple per agent. Against each nearby rectangle, the side line of its larger
+   axis gap pushed out by ``r``, and a box for the boundary. A few projection sweeps, then each agent scales its
    own step to the largest feasible fraction (closed form). Tangential motion is free, so
    agents in contact slide along each other and along walls, and a blocked agent blocks
    nobody else's motion: no contact cluster is frozen together (DESIGN §7).
-3. Guarantee: an exact check along the motion (closed-form pair and segment–rectangle
+3. Guarantee: an exact check along the motion (closed-form pair and segment–rectangle L∞
    distances, skipped when the constraints' own half-planes already bound every motion clear).
    Should rounding leave a violation, only the agents involved halve their step, and are
    stopped after ``max_halvings``; all-still is feasible, so this terminates.
@@ -161,7 +163,7 @@ class Simulator:
         by = np.arange(self.height, dtype=np.float64)[None, :, None]
         gap_x = np.maximum(0.0, np.maximum(rects[:, 0] - (bx + 1), bx - rects[:, 2]))
         gap_y = np.maximum(0.0, np.maximum(rects[:, 1] - (by + 1), by - rects[:, 3]))
-        near = (np.hypot(gap_x, gap_y) <= reach).reshape(self.width * self.height, -1)
+        near = (np.maximum(gap_x, gap_y) <= reach).reshape(self.width * self.height, -1)  # L∞, see _frame
         table = np.full((near.shape[0], max(int(near.sum(1).max(initial=0)), 1)), len(rects))
         for cell in np.flatnonzero(near.any(1)):  # construction only
             hits = np.flatnonzero(near[cell])
@@ -207,9 +209,16 @@ class Simulator:
         by = py.floor().long().clamp(0, self.height - 1)
         rect = self._rect_of_cell.index_select(1, (bx * self.height + by).view(-1)).view(4, e, n, -1).unbind(0)
         ox, oy = collide.point_rect_offset(px.unsqueeze(2), py.unsqueeze(2), rect)
-        o_dist = (ox * ox + oy * oy).sqrt()
-        o_inv = 1.0 / o_dist.clamp_min(collide.TINY)
-        return _Frame(px, py, pairs, pairs.dist < cfg.sensing_radius, rect, nx, ny, ox * o_inv, oy * o_inv, o_dist)
+        # Against obstacles an agent keeps an L∞ clearance r (a square footprint): the free
+        # space is then exactly the planner's (rectangles inflated by r with square corners,
+        # sim.paths), so no spot the navigator allows has an infinite shortest distance. The
+        # constraint's normal is the axis of the larger gap: that side's line, pushed out by r,
+        # separates the agent from the inflated rectangle.
+        along_x = ox.abs() >= oy.abs()
+        o_dist = torch.where(along_x, ox.abs(), oy.abs())
+        onx = torch.where(along_x, ox.sign(), 0.0)
+        ony = torch.where(along_x, 0.0, oy.sign())
+        return _Frame(px, py, pairs, pairs.dist < cfg.sensing_radius, rect, nx, ny, onx, ony, o_dist)
 
     def _parking(self, n: int) -> torch.Tensor:
         """Where dead slots are put for the pair search: a row far below the map, spaced
@@ -343,7 +352,7 @@ class Simulator:
             along = collide.pair_min_distance(c.dpx, c.dpy, rx, ry)
             bad = (c.valid & (along < limit)).any(2)
             qx, qy = f.px.unsqueeze(2), f.py.unsqueeze(2)
-            bad |= (collide.segment_rect_distance(qx, qy, ux, uy, f.rect) < o_limit).any(2)
+            bad |= (collide.segment_rect_linf_distance(qx, qy, ux, uy, f.rect) < o_limit).any(2)
         # The map is convex and the motion straight: the end point decides.
         for start, end, size in ((f.px, f.px + dx, self.width), (f.py, f.py + dy, self.height)):
             bad = bad | (end < (start - 1e-12).clamp_max(r - tol))

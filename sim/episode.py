@@ -68,7 +68,10 @@ def make_simulator(world: World, scenario: Scenario) -> Simulator:
 
 
 def _clearance(points: torch.Tensor, scenario: Scenario) -> torch.Tensor:
-    """Distance from points to the nearest wall or obstacle (0 inside an obstacle).
+    """L∞ distance from points to the nearest wall or obstacle (0 inside an obstacle).
+
+    L∞, as the navigator keeps it from obstacles (``sim.crowd``): a spawn spot is usable
+    exactly when an agent could stand there.
 
     Shapes:
         points: [..., 2] -> [...]
@@ -80,7 +83,7 @@ def _clearance(points: torch.Tensor, scenario: Scenario) -> torch.Tensor:
         return walls
     q = points.unsqueeze(-2)
     closest = torch.minimum(torch.maximum(q, rects[:, :2]), rects[:, 2:])
-    return torch.minimum(walls, torch.linalg.vector_norm(q - closest, dim=-1).amin(-1))
+    return torch.minimum(walls, (q - closest).abs().amax(-1).amin(-1))
 
 
 def _separation(pos: torch.Tensor, alive: torch.Tensor, limit: float) -> tuple[torch.Tensor, torch.Tensor]:

@@ -15,7 +15,6 @@ user a training run.
 from __future__ import annotations
 
 import json
-import math
 import os
 import tempfile
 from dataclasses import dataclass
@@ -202,14 +201,15 @@ def _check_geometry(spec: Map) -> tuple[list[tuple[str, str]], np.ndarray]:
 
 
 def _clearance(point: Point, spec: Map) -> tuple[float, int]:
-    """Distance from a point to the nearest wall or obstacle, and that obstacle's index (-1: wall).
+    """L∞ distance from a point to the nearest wall or obstacle, and that obstacle's index (-1: wall).
 
-    A point inside an obstacle has distance 0 to it.
+    L∞ because agents keep that clearance from obstacles (a square footprint, DESIGN §4's
+    corners pushed out diagonally); a point inside an obstacle has distance 0 to it.
     """
     x, y = point
     best, nearest = min(x, spec.width - x, y, spec.height - y), -1
     for k, (x0, y0, x1, y1) in enumerate(spec.obstacles):
-        d = math.hypot(max(x0 - x, 0.0, x - x1), max(y0 - y, 0.0, y - y1))
+        d = max(x0 - x, 0.0, x - x1, y0 - y, y - y1)
         if d < best:
             best, nearest = d, k
     return best, nearest

@@ -62,11 +62,16 @@ def assert_feasible_motion(before: CrowdState, after: CrowdState, width, height,
             boxes = shapely.box(*np.asarray(rects, dtype=np.float64).T)
             dist = shapely.distance(lines[:, None], boxes[None])
             assert dist.min() >= R - TOL, f"obstacle clearance {dist.min()}"
+            # The navigator keeps an L∞ clearance (square footprint, the planner's free space):
+            # no motion enters a rectangle inflated by r - TOL with square corners.
+            squares = shapely.box(*(np.asarray(rects, dtype=np.float64) + (R - TOL) * np.array([-1, -1, 1, 1])).T)
+            assert not shapely.intersects(lines[:, None], squares[None]).any(), "L∞ obstacle clearance"
 
 
 def random_feasible(rng, width, height, rects, n, attempts=400):
     """Rejection-sample up to n agents clear of each other, the walls and the rectangles."""
-    boxes = shapely.box(*np.asarray(rects, dtype=np.float64).T) if len(rects) else None
+    squares = np.asarray(rects, dtype=np.float64).reshape(-1, 4) + R * np.array([-1, -1, 1, 1])
+    boxes = shapely.box(*squares.T) if len(rects) else None
     pts = []
     for _ in range(attempts):
         if len(pts) == n:
@@ -74,7 +79,7 @@ def random_feasible(rng, width, height, rects, n, attempts=400):
         q = rng.uniform([R, R], [width - R, height - R])
         if pts and np.min(np.linalg.norm(np.asarray(pts) - q, axis=1)) < 2 * R:
             continue
-        if boxes is not None and shapely.distance(shapely.points(q), boxes).min() < R:
+        if boxes is not None and shapely.intersects(shapely.points(q), boxes).any():
             continue
         pts.append(q)
     return np.asarray(pts).reshape(-1, 2)

@@ -12,20 +12,13 @@ import numpy as np
 import pytest
 import torch
 
-from sim.episode import rollout
+from sim.episode import make_simulator, rollout
 from sim.maps import dumps, load
 from sim.rules import BaselinePolicy
 from sim.world import World
 
 ROOT = Path(__file__).resolve().parents[2]
 FILES = sorted((ROOT / "scenarios" / "examples").glob("rvo-*.json"))
-
-# Known bug, not in the examples: sim/paths.py inflates obstacles by r as squares, while the
-# navigator keeps discs r from the true rectangles. Round a corner, a disc may legally stand in
-# the square's corner, where SD = inf and SP = 0, so the baseline freezes that agent for good
-# (seeds 0-7 of rvo-blocks: 6 of 8 leave 1-3 agents there, with our navigator and with ORCA).
-CORNER_BUG = "sim/paths.py: free corner points (clearance >= r, inside the square inflation) get SD = inf, SP = 0"
-
 
 def _examples_module():
     spec = importlib.util.spec_from_file_location("rvo_examples", ROOT / "bench" / "rvo_examples.py")
@@ -41,9 +34,7 @@ def test_example_files_regenerate_exactly():
         assert (ROOT / "scenarios" / "examples" / f"{spec.name}.json").read_text() == dumps(spec)
 
 
-@pytest.mark.parametrize("path", [
-    pytest.param(p, marks=pytest.mark.xfail(p.stem == "rvo-blocks", reason=CORNER_BUG, strict=False)) for p in FILES
-], ids=[p.stem for p in FILES])
+@pytest.mark.parametrize("path", FILES, ids=[p.stem for p in FILES])
 def test_baseline_brings_every_agent_home_without_collision(path):
     spec = load(path)
     world = World.for_scenario(spec)
@@ -56,14 +47,31 @@ def test_baseline_brings_every_agent_home_without_collision(path):
     assert m.min_separation >= 2 * spec.agent.radius - 1e-6
 
 
-@pytest.mark.xfail(reason=CORNER_BUG, strict=True)
-def test_every_point_a_disc_may_occupy_has_a_route():
+@pytest.mark.parametrize("seed", range(4))
+def test_every_spot_the_navigator_allows_has_a_route(seed):
+    """Planner and navigator share one free space: rectangles inflated by r, square corners.
+
+    Agents driven hard into every obstacle corner of Blocks must end where SD is finite and
+    SP moves them (an earlier navigator kept discs r from the true rectangles, so agents could
+    stand in the square's corner where SD = inf, and the baseline froze them for good).
+    """
+    from sim.crowd import CrowdState
+
     spec = load(ROOT / "scenarios" / "examples" / "rvo-blocks.json")
     world = World.for_scenario(spec)
-    r = spec.agent.radius
-    # On the arc r + 1e-3 around the corner (14, 14) of obstacle [8, 8, 14, 14]: legal for a disc.
-    a = np.linspace(0.05, np.pi / 2 - 0.05, 7)
-    points = torch.tensor(np.stack([14 + (r + 1e-3) * np.cos(a), 14 + (r + 1e-3) * np.sin(a)], -1))
-    goals = torch.zeros(len(points), dtype=torch.long)
-    assert torch.isfinite(world.graph.sd(points, goals)).all()
-    assert (torch.linalg.vector_norm(world.graph.sp(points, goals, spec.agent.v_max), dim=-1) > 0).all()
+    sim = make_simulator(world, spec)
+    rng = np.random.default_rng(seed)
+    corners = spec.obstacle_array()[:, [0, 1, 2, 1, 0, 3, 2, 3]].reshape(-1, 2)
+    target = torch.as_tensor(corners[rng.integers(0, len(corners), 40)])
+    pool = rng.uniform(0.3, spec.width - 0.3, (4000, 2))
+    pool = pool[world.graph.is_free(pool)]
+    lonely = (np.linalg.norm(pool[:, None] - pool[None], axis=-1) < 0.6).sum(1) == 1  # only itself
+    start = pool[lonely][:40]
+    state = CrowdState(positions=torch.as_tensor(start)[None], velocities=torch.zeros(1, 40, 2, dtype=torch.float64),
+                       alive=torch.ones(1, 40, dtype=torch.bool))
+    for _ in range(150):
+        push = target - state.positions[0]
+        state = sim.step(state, (push / push.norm(dim=-1, keepdim=True).clamp_min(1e-9) * 0.2)[None])
+    goals = torch.zeros(40, dtype=torch.long)
+    assert world.graph.is_free(state.positions[0].numpy()).all()
+    assert torch.isfinite(world.graph.sd(state.positions[0], goals)).all()

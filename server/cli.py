@@ -175,15 +175,28 @@ def cmd_generate(args: argparse.Namespace) -> int:
 
 
 def _policy_factory(spec: str):
-    """``baseline`` | ``expert`` (learned models come with the GRNN issue). Returns (name, factory)."""
+    """``baseline`` | ``expert`` | a model directory (``models/il``); ``NAME=TARGET`` names it.
+
+    Returns:
+        ``(name, factory)`` where ``factory(world)`` binds the policy to a map.
+    """
     from sim.rules import BaselinePolicy, ExpertPolicy
 
     name, _, target = spec.partition("=")
     target = target or name
     known = {"baseline": BaselinePolicy, "expert": ExpertPolicy}
-    if target not in known:
-        raise argparse.ArgumentTypeError(f"unknown policy {target!r} (known: {', '.join(known)})")
-    return name, known[target]
+    if target in known:
+        return name, known[target]
+    if Path(target).is_dir():
+        from model.policy import LearnedPolicy
+        from model.weights import WeightsError, load
+
+        try:
+            net, _meta = load(target)
+        except WeightsError as err:
+            raise argparse.ArgumentTypeError(str(err)) from None
+        return name, lambda world: LearnedPolicy(world, net)
+    raise argparse.ArgumentTypeError(f"unknown policy {target!r}: use baseline, expert or a model directory")
 
 
 def _scenario_or_exit(path: str):
@@ -342,6 +355,22 @@ def cmd_train_il(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_serve(args: argparse.Namespace) -> int:
+    import uvicorn
+
+    from server.app import create_app
+    from server.settings import Settings
+
+    # Flags win over TRAFFIC_RULES_* variables; everything else comes from the environment.
+    settings = Settings(**({"data_dir": args.data_dir} if args.data_dir else {}))
+    print(f"data in {settings.data_dir}; admin routes "
+          f"{'need the bearer token' if settings.api_token else 'disabled (set TRAFFIC_RULES_API_TOKEN)'}",
+          file=sys.stderr, flush=True)
+    uvicorn.run(create_app(settings), host=args.host, port=args.port, ws_max_size=settings.max_body_bytes,
+                log_level=args.log_level)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="traffic-rules", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -375,7 +404,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("simulate", help="run a scenario with a policy and print the metrics")
     p.add_argument("scenario")
-    p.add_argument("--policy", default="baseline", help="baseline | expert")
+    p.add_argument("--policy", default="baseline", help="baseline | expert | a model directory (models/il)")
     p.add_argument("--runs", type=_positive, default=1, help="seeded runs, simulated as one batch")
     p.add_argument("--seed", type=int, default=0, help="run k uses seed + k")
     p.add_argument("--trajectory", help="write positions per step to this .npz for playback")
@@ -406,6 +435,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, help="seed of the run (default 0)")
     p.add_argument("--threads", type=_positive, default=1, help="torch CPU threads (default 1)")
     p.set_defaults(run=cmd_train_il)
+
+    p = sub.add_parser("serve", help="run the HTTP service (maps, velocities, simulations, models, jobs)")
+    p.add_argument("--host", default="127.0.0.1")
+    p.add_argument("--port", type=int, default=8000)
+    p.add_argument("--data-dir", help="database and files (default: $TRAFFIC_RULES_DATA_DIR, "
+                                      "else ~/.local/share/traffic-rules)")
+    p.add_argument("--log-level", default="info", choices=["critical", "error", "warning", "info", "debug"])
+    p.set_defaults(run=cmd_serve)
     return parser
 
 

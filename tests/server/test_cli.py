@@ -123,3 +123,22 @@ def test_evaluate_writes_the_json_shape(tmp_path, capsys):
         assert {"mean", "std"} <= set(s["R0"]) and {"mean", "std"} <= set(s["Rinf"])
         assert {"delivered", "stuck", "collisions"} <= set(s)
     assert results["scenarios"] == ["cross", "b"] and results["runs"] == 2
+
+
+def test_simulate_with_a_model_directory(tmp_path, capsys):
+    import torch
+
+    from model.grnn import GRNN, GRNNConfig
+    from model.weights import ModelMeta, save
+
+    torch.manual_seed(0)
+    model_dir = save(tmp_path / "m", GRNN(GRNNConfig(k=2)), ModelMeta(radius=0.3, v_max=0.2, method="test"))
+    s = _write(tmp_path, "c.json", CROSS)
+    assert main(["simulate", str(s), "--policy", f"mine={model_dir}", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["policy"] == "mine" and out["runs"][0]["collisions"] == 0
+    (model_dir / "model.safetensors").write_bytes(b"not a safetensors file")
+    with pytest.raises(SystemExit) as info:
+        main(["simulate", str(s), "--policy", str(model_dir)])
+    assert info.value.code == 2
+    assert "model.safetensors" in capsys.readouterr().err

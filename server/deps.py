@@ -1,0 +1,99 @@
+"""FastAPI dependencies: the service container, admin auth, and lookups that raise 404/413/422."""
+
+from __future__ import annotations
+
+import asyncio
+import hmac
+import threading
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+
+import numpy as np
+from fastapi import Depends, HTTPException, status
+from starlette.requests import HTTPConnection
+from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
+
+from server.errors import Busy, TooLarge
+from server.jobs import JobManager
+from server.schemas import VelocitiesIn
+from server.services import MapService, ModelRegistry
+from server.services.maps import LoadedMap
+from server.settings import Settings, get_settings
+from server.store import Store
+
+
+@dataclass
+class Services:
+    """Everything a request may use; built once per app in its lifespan."""
+
+    store: Store
+    models: ModelRegistry
+    maps: MapService
+    jobs: JobManager
+    pool: ThreadPoolExecutor  # simulations: CPU-bound, bounded, off the event loop
+    pool_slots: threading.BoundedSemaphore  # queued + running simulations; beyond it, 503
+
+    async def in_pool(self, fn, *args):
+        """Run ``fn(*args)`` in the simulation pool; 503 when the pool's queue is full."""
+        if not self.pool_slots.acquire(blocking=False):
+            raise Busy("the simulation queue is full; try again later")
+        try:
+            return await asyncio.get_running_loop().run_in_executor(self.pool, fn, *args)
+        finally:
+            self.pool_slots.release()
+
+
+def get_services(connection: HTTPConnection) -> Services:
+    return connection.app.state.services
+
+
+_bearer = HTTPBearer(auto_error=False, description="the admin token (TRAFFIC_RULES_API_TOKEN)")
+
+
+def require_admin(credentials: HTTPAuthorizationCredentials | None = Depends(_bearer),
+                  settings: Settings = Depends(get_settings)) -> None:
+    """Admin routes: 401 without a bearer token (or when none is configured), 403 with a wrong one."""
+    if not settings.api_token:
+        raise HTTPException(status.HTTP_401_UNAUTHORIZED, "admin routes are disabled: the server has no "
+                            "TRAFFIC_RULES_API_TOKEN configured", headers={"WWW-Authenticate": "Bearer"})
+    if credentials is None:
+        raise HTTPException(status.HTTP_401_UNAUTHORIZED, "this route needs 'Authorization: Bearer <token>'",
+                            headers={"WWW-Authenticate": "Bearer"})
+    # Constant-time comparison: a timing side channel must not reveal the token byte by byte.
+    if not hmac.compare_digest(credentials.credentials.encode(), settings.api_token.encode()):
+        raise HTTPException(status.HTTP_403_FORBIDDEN, "wrong token")
+
+
+def map_row(map_id: str, services: Services = Depends(get_services)) -> dict:
+    return services.maps.get(map_id)
+
+
+def loaded_map(map_id: str, services: Services = Depends(get_services)) -> LoadedMap:
+    return services.maps.loaded(map_id)
+
+
+def model_row(model_id: str, services: Services = Depends(get_services)) -> dict:
+    return services.models.get(model_id)
+
+
+def job_row(job_id: str, services: Services = Depends(get_services)) -> dict:
+    return services.jobs.get(job_id)
+
+
+def agent_arrays(body: VelocitiesIn, settings: Settings) -> tuple[np.ndarray, ...]:
+    """``(positions, goals, tentative, has_goal)`` of a batch, after the per-request agent limit.
+
+    Shapes: -> [N, 2], [N, 2], [N, 2], [N] bool (rows of the other form are zeros).
+    """
+    n = len(body.agents)
+    if n > settings.max_agents_per_request:
+        raise TooLarge([("agents", f"at most {settings.max_agents_per_request} agents per request, got {n}")])
+    positions = np.array([a.position for a in body.agents], dtype=np.float64).reshape(n, 2)
+    goals = np.array([a.goal or (0.0, 0.0) for a in body.agents], dtype=np.float64).reshape(n, 2)
+    tentative = np.array([a.tentative_velocity or (0.0, 0.0) for a in body.agents], dtype=np.float64).reshape(n, 2)
+    has_goal = np.array([a.goal is not None for a in body.agents], dtype=bool)
+    return positions, goals, tentative, has_goal
+
+
+def velocity_batch(body: VelocitiesIn, settings: Settings = Depends(get_settings)) -> tuple[np.ndarray, ...]:
+    return agent_arrays(body, settings)

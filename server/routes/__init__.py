@@ -1,0 +1,9 @@
+"""All routers, included in one place."""
+
+from fastapi import APIRouter
+
+from server.routes import health, jobs, maps, models, simulations, velocities
+
+api_router = APIRouter()
+for module in (health, maps, velocities, simulations, models, jobs):
+    api_router.include_router(module.router)

@@ -1,0 +1,69 @@
+"""``/jobs``: submit, follow (JSON or a server-sent event stream), cancel and resume training jobs."""
+
+import asyncio
+import json
+
+from fastapi import APIRouter, Depends, Request
+from fastapi.concurrency import run_in_threadpool
+from fastapi.responses import StreamingResponse
+
+from server.deps import Services, get_services, job_row, require_admin
+from server.jobs import TERMINAL
+from server.schemas import ErrorOut, JobIn, JobOut
+
+router = APIRouter(prefix="/jobs", tags=["jobs"])
+_ADMIN = {401: {"model": ErrorOut}, 403: {"model": ErrorOut}, 404: {"model": ErrorOut}, 409: {"model": ErrorOut}}
+
+
+def job_out(services: Services, row: dict) -> JobOut:
+    return JobOut(**services.jobs.view(row))
+
+
+@router.post("", status_code=202, dependencies=[Depends(require_admin)],
+             responses={**_ADMIN, 422: {"model": ErrorOut}, 501: {"model": ErrorOut}})
+def submit_job(body: JobIn, services: Services = Depends(get_services)) -> JobOut:
+    """Start an IL (DAgger) run in a worker process; ``kind: "rl"`` is not implemented yet (501)."""
+    return job_out(services, services.jobs.submit(body.model_dump()))
+
+
+@router.get("")
+def list_jobs(services: Services = Depends(get_services)) -> list[JobOut]:
+    return [job_out(services, row) for row in services.jobs.list()]
+
+
+@router.get("/{job_id}", responses={404: {"model": ErrorOut}})
+def get_job(row: dict = Depends(job_row), services: Services = Depends(get_services)) -> JobOut:
+    return job_out(services, row)
+
+
+@router.get("/{job_id}/events", responses={404: {"model": ErrorOut}},
+            response_class=StreamingResponse)
+async def job_events(request: Request, job_id: str, services: Services = Depends(get_services)) -> StreamingResponse:
+    """Server-sent events: one ``progress`` event per change of the job's view, ``end`` once it is over."""
+    await run_in_threadpool(services.jobs.get, job_id)  # 404 before the stream starts
+
+    async def events():
+        last = None
+        while not await request.is_disconnected():
+            view = job_out(services, await run_in_threadpool(services.jobs.get, job_id)).model_dump_json()
+            if view != last:
+                yield f"event: progress\ndata: {view}\n\n"
+                last = view
+            if json.loads(view)["state"] in TERMINAL:
+                yield "event: end\ndata: {}\n\n"
+                return
+            await asyncio.sleep(services.jobs.settings.job_poll_s)
+
+    return StreamingResponse(events(), media_type="text/event-stream", headers={"Cache-Control": "no-cache"})
+
+
+@router.delete("/{job_id}", dependencies=[Depends(require_admin)], responses=_ADMIN)
+def cancel_job(job_id: str, services: Services = Depends(get_services)) -> JobOut:
+    """Terminate the worker; the job becomes ``cancelled`` (resumable from its last checkpoint)."""
+    return job_out(services, services.jobs.cancel(job_id))
+
+
+@router.post("/{job_id}/resume", status_code=202, dependencies=[Depends(require_admin)], responses=_ADMIN)
+def resume_job(job_id: str, services: Services = Depends(get_services)) -> JobOut:
+    """Restart an interrupted, failed or cancelled job with ``--resume`` from its checkpoint."""
+    return job_out(services, services.jobs.resume(job_id))

@@ -1,0 +1,54 @@
+"""``/maps``: upload (validate, build blocks, compute hidden states), list, read, delete, rules."""
+
+from fastapi import APIRouter, Depends, Response
+
+from server.deps import Services, get_services, map_row, require_admin
+from server.schemas import BlockRule, ErrorOut, MapDetail, MapIn, MapOut, RulesOut
+
+router = APIRouter(prefix="/maps", tags=["maps"])
+_ADMIN = {401: {"model": ErrorOut}, 403: {"model": ErrorOut}}
+
+
+def map_out(row: dict) -> MapOut:
+    spec = row["spec"]
+    return MapOut(id=row["id"], name=row["name"], kind=row["kind"], width=spec["width"], height=spec["height"],
+                  blocks=row["blocks"], model=row["model_id"], rule="learned" if row["model_id"] else "baseline",
+                  radius=row["radius"], v_max=row["v_max"], hidden_state_ms=row["hidden_state_ms"],
+                  created=row["created"])
+
+
+@router.post("", status_code=201, dependencies=[Depends(require_admin)],
+             responses={**_ADMIN, 413: {"model": ErrorOut}, 422: {"model": ErrorOut}})
+def create_map(body: MapIn, services: Services = Depends(get_services)) -> MapOut:
+    """Validate a map or scenario, compute its hidden states with the model, store both.
+
+    Without any registered model the map is stored without hidden states and its rule is the
+    baseline (velocities are the clamped tentative velocity); the response says ``"rule": "baseline"``.
+    """
+    return map_out(services.maps.create(body.map, body.model))
+
+
+@router.get("")
+def list_maps(services: Services = Depends(get_services)) -> list[MapOut]:
+    return [map_out(row) for row in services.maps.list()]
+
+
+@router.get("/{map_id}", responses={404: {"model": ErrorOut}})
+def get_map(row: dict = Depends(map_row)) -> MapDetail:
+    return MapDetail(**map_out(row).model_dump(), map=row["spec"])
+
+
+@router.delete("/{map_id}", status_code=204, dependencies=[Depends(require_admin)],
+               responses={**_ADMIN, 404: {"model": ErrorOut}})
+def delete_map(map_id: str, services: Services = Depends(get_services)) -> Response:
+    services.maps.delete(map_id)
+    return Response(status_code=204)
+
+
+@router.get("/{map_id}/rules", responses={404: {"model": ErrorOut}})
+def get_rules(map_id: str, services: Services = Depends(get_services)) -> RulesOut:
+    """Per free block: its centre and the rule's velocity for v̄ = v_max·heading, headings E, N, W, S."""
+    m, centres, velocities = services.maps.rules(map_id)
+    blocks = [BlockRule(centre=tuple(c), velocities=[tuple(v) for v in vs])
+              for c, vs in zip(centres.tolist(), velocities.tolist())]
+    return RulesOut(map=m.id, model=m.model_id, rule=m.rule, v_max=m.world.v_max, blocks=blocks)

@@ -1,0 +1,28 @@
+"""``POST /maps/{id}/simulations``: run a stored scenario server-side and return its trajectory."""
+
+from fastapi import APIRouter, Depends
+from fastapi.responses import JSONResponse
+
+from server.deps import Services, get_services, loaded_map
+from server.schemas import ErrorOut, SimulationIn, SimulationOut
+from server.services.maps import LoadedMap
+from server.services.simulations import check_budget, run_simulation
+from server.settings import Settings, get_settings
+
+router = APIRouter(prefix="/maps", tags=["simulations"])
+
+
+@router.post("/{map_id}/simulations", response_model=SimulationOut,
+             responses={404: {"model": ErrorOut}, 413: {"model": ErrorOut}, 422: {"model": ErrorOut},
+                        503: {"model": ErrorOut}})
+async def simulate(body: SimulationIn, m: LoadedMap = Depends(loaded_map), services: Services = Depends(get_services),
+                   settings: Settings = Depends(get_settings)) -> JSONResponse:
+    """Roll out the scenario ``runs`` times (seeds ``seed + k``) with a policy, in the worker pool.
+
+    Bounded by ``runs × max_agents × steps``; beyond the limit the answer is 413.
+    """
+    horizon = check_budget(m.spec, body.runs, body.steps, settings)
+    result = await services.in_pool(run_simulation, m.spec, body.policy, body.runs, body.seed, horizon,
+                                    services.models)
+    # Already plain JSON values: skip re-validating a trajectory of up to a million numbers.
+    return JSONResponse({"map": m.id, **result})

@@ -1,0 +1,59 @@
+"""Velocity queries: one batch per REST request, or a stream of batches over a WebSocket."""
+
+import json
+
+import numpy as np
+from fastapi import APIRouter, Depends, WebSocket, WebSocketDisconnect
+from fastapi.concurrency import run_in_threadpool
+from pydantic import ValidationError
+
+from server.deps import Services, agent_arrays, get_services, loaded_map, velocity_batch
+from server.errors import ServiceError, format_loc
+from server.schemas import ErrorOut, VelocitiesIn, VelocitiesOut
+from server.services.maps import LoadedMap
+from server.settings import Settings, get_settings
+
+router = APIRouter(prefix="/maps", tags=["velocities"])
+
+
+@router.post("/{map_id}/velocities", responses={404: {"model": ErrorOut}, 413: {"model": ErrorOut}})
+def velocities(batch: tuple[np.ndarray, ...] = Depends(velocity_batch), m: LoadedMap = Depends(loaded_map),
+               services: Services = Depends(get_services)) -> VelocitiesOut:
+    """Velocities in request order: ``goal`` agents get SP + rule, ``tentative_velocity`` agents the rule only."""
+    return VelocitiesOut(velocities=services.maps.velocities(m, *batch).tolist(), rule=m.rule)
+
+
+def _errors(err: ValidationError) -> list[dict]:
+    return [{"loc": format_loc(e["loc"]), "msg": e["msg"]} for e in err.errors()]
+
+
+@router.websocket("/{map_id}/stream")
+async def stream(websocket: WebSocket, map_id: str, services: Services = Depends(get_services),
+                 settings: Settings = Depends(get_settings)) -> None:
+    """Each message ``{"agents": [...]}`` is answered, in order, with ``{"velocities", "rule"}``.
+
+    A bad message is answered with ``{"error": status, "detail": ...}`` and the stream goes on;
+    an unknown map closes it with code 4404.
+    """
+    await websocket.accept()
+    try:
+        m = await run_in_threadpool(services.maps.loaded, map_id)
+    except ServiceError as err:
+        await websocket.close(code=4000 + err.status, reason=str(err)[:120])
+        return
+    while True:
+        try:
+            text = await websocket.receive_text()
+        except WebSocketDisconnect:
+            return
+        try:
+            arrays = agent_arrays(VelocitiesIn.model_validate(json.loads(text)), settings)
+        except ValueError as err:  # ValidationError and JSONDecodeError are both ValueErrors
+            detail = _errors(err) if isinstance(err, ValidationError) else [{"loc": "", "msg": f"not JSON: {err}"}]
+            await websocket.send_json({"error": 422, "detail": detail})
+            continue
+        except ServiceError as err:
+            await websocket.send_json({"error": err.status, **err.body()})
+            continue
+        v = await run_in_threadpool(services.maps.velocities, m, *arrays)
+        await websocket.send_json({"velocities": v.tolist(), "rule": m.rule})

@@ -1,0 +1,194 @@
+"""Maps: validate, build blocks, compute and store hidden states; answer rules and velocity queries.
+
+A stored map is its validated JSON (a row) plus ``h^K`` per free block (``hidden.npy``), computed
+once at upload with the map's model. Queries run on an in-memory LRU cache of loaded maps
+(world, net, hidden states), so a query costs one batched SP lookup and one RFU pass.
+
+Without a learned model (none registered) the rule is the baseline: ``v = clamp(v̄)``; every
+response says which rule answered (``"rule": "baseline"``).
+"""
+
+from __future__ import annotations
+
+import secrets
+import threading
+import time
+from collections import OrderedDict
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+
+from model.grnn import GRNN
+from server.errors import Invalid, NotFound
+from server.services.models import ModelRegistry
+from server.settings import Settings
+from server.store import Store, now
+from sim.maps import MapError, Scenario, parse
+from sim.world import World, clamp_speed
+
+HEADINGS = torch.tensor([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0], [0.0, -1.0]], dtype=torch.float64)  # E, N, W, S
+
+
+@dataclass
+class LoadedMap:
+    """A map ready for queries. ``lock`` serialises queries, since goal registration mutates the world."""
+
+    id: str
+    spec: object
+    world: World
+    net: GRNN | None
+    hidden: torch.Tensor | None
+    model_id: str | None
+    lock: threading.Lock = field(default_factory=threading.Lock)
+
+    @property
+    def rule(self) -> str:
+        return "baseline" if self.net is None else "learned"
+
+
+def _world(spec, radius: float, v_max: float) -> World:
+    return World.for_scenario(spec) if isinstance(spec, Scenario) else World.build(spec, radius, v_max)
+
+
+class MapService:
+    """Stored maps and the LRU cache of loaded ones."""
+
+    def __init__(self, store: Store, models: ModelRegistry, settings: Settings):
+        self.store, self.models, self.settings = store, models, settings
+        self._cache: OrderedDict[str, LoadedMap] = OrderedDict()
+        self._cache_lock = threading.Lock()
+
+    # Rows -------------------------------------------------------------------------------------
+
+    def create(self, data: dict, model_id: str | None) -> dict:
+        """Validate, build, compute and store; returns the new row.
+
+        Raises:
+            Invalid: the map's located errors, or an unknown model.
+        """
+        try:
+            spec = parse(data, self.settings.map_limits())
+        except MapError as err:
+            raise Invalid(err.errors) from None
+        if model_id is not None and self.store.get("models", model_id) is None:
+            raise Invalid([("model", f"no model {model_id!r} is registered")])
+        model_id = model_id or self.models.default_id()
+        net = self.models.net(model_id) if model_id else None
+        if isinstance(spec, Scenario):
+            radius, v_max = spec.agent.radius, spec.agent.v_max
+        elif model_id:
+            agent = self.models.get(model_id)["meta"]["agent"]
+            radius, v_max = agent["radius"], agent["v_max"]
+        else:
+            radius, v_max = self.settings.default_agent_radius, self.settings.default_agent_v_max
+        world = _world(spec, radius, v_max)
+        map_id = secrets.token_hex(8)
+        hidden, ms = None, None
+        if net is not None:
+            start = time.perf_counter()
+            with torch.inference_mode():
+                hidden = net.hidden_states(world.grid)
+            ms = (time.perf_counter() - start) * 1e3
+            self.store.write_hidden(map_id, hidden.numpy())
+        row = {"id": map_id, "name": spec.name, "kind": "scenario" if isinstance(spec, Scenario) else "map",
+               "spec": spec.to_dict(), "model_id": model_id, "radius": radius, "v_max": v_max,
+               "blocks": world.grid.count, "hidden_state_ms": ms, "created": now()}
+        self.store.insert("maps", row)
+        self._remember(LoadedMap(map_id, spec, world, net, hidden, model_id))
+        return row
+
+    def list(self) -> list[dict]:
+        return self.store.list("maps")
+
+    def get(self, map_id: str) -> dict:
+        row = self.store.get("maps", map_id)
+        if row is None:
+            raise NotFound(f"no map {map_id!r}")
+        return row
+
+    def delete(self, map_id: str) -> None:
+        if not self.store.delete("maps", map_id):
+            raise NotFound(f"no map {map_id!r}")
+        with self._cache_lock:
+            self._cache.pop(map_id, None)
+        self.store.remove_dir(self.store.map_dir(map_id))
+
+    # Cache ------------------------------------------------------------------------------------
+
+    def _remember(self, loaded: LoadedMap) -> None:
+        with self._cache_lock:
+            self._cache[loaded.id] = loaded
+            self._cache.move_to_end(loaded.id)
+            while len(self._cache) > self.settings.map_cache_size:
+                self._cache.popitem(last=False)
+
+    def loaded(self, map_id: str) -> LoadedMap:
+        """The map ready for queries, from the cache or rebuilt from its row and hidden-state file."""
+        with self._cache_lock:
+            hit = self._cache.get(map_id)
+            if hit is not None:
+                self._cache.move_to_end(map_id)
+                return hit
+        row = self.get(map_id)
+        spec = parse(row["spec"])  # stored specs were validated at upload; default limits accept them
+        net = self.models.net(row["model_id"]) if row["model_id"] else None
+        hidden = torch.from_numpy(self.store.read_hidden(map_id)) if net is not None else None
+        loaded = LoadedMap(map_id, spec, _world(spec, row["radius"], row["v_max"]), net, hidden, row["model_id"])
+        self._remember(loaded)
+        return loaded
+
+    # Queries ----------------------------------------------------------------------------------
+
+    def _rule(self, m: LoadedMap, positions: torch.Tensor, v_bar: torch.Tensor,
+              block: torch.Tensor | None = None) -> torch.Tensor:
+        """``clamp(RFU(h_{I(x)}, x − I(x), v̄))``, or ``clamp(v̄)`` for the baseline. Shapes: [..., 2] -> [..., 2]."""
+        v_max = m.world.v_max
+        if m.net is None:
+            return clamp_speed(v_bar, v_max)
+        dtype = m.hidden.dtype
+        block = m.world.block_of(positions) if block is None else block
+        offsets = positions - (torch.floor(positions) + 0.5)
+        with torch.inference_mode():
+            v = m.net.query(m.hidden, block, offsets.to(dtype), v_bar.to(dtype), v_max=v_max)
+        # Clamp again in float64: float32 rounding can leave |v| a few ulps above v_max.
+        return clamp_speed(v.to(torch.float64), v_max)
+
+    def rules(self, map_id: str) -> tuple[LoadedMap, np.ndarray, np.ndarray]:
+        """Rule response per block to the four unit headings at the block centre.
+
+        Returns:
+            (the loaded map, centres [B, 2], velocities [B, 4, 2]) for headings E, N, W, S.
+        """
+        m = self.loaded(map_id)
+        centres = torch.tensor(m.world.grid.centres, dtype=torch.float64)  # the grid's arrays are read-only
+        count = centres.shape[0]
+        positions = centres[:, None, :].expand(count, 4, 2)
+        v_bar = (m.world.v_max * HEADINGS).expand(count, 4, 2)
+        block = torch.arange(count)[:, None].expand(count, 4)
+        v = self._rule(m, positions, v_bar, block)
+        return m, centres.numpy(), v.numpy()
+
+    def velocities(self, m: LoadedMap, positions: np.ndarray, goals: np.ndarray, tentative: np.ndarray,
+                   has_goal: np.ndarray) -> np.ndarray:
+        """Velocities of a batch of agents, all at once.
+
+        Args:
+            positions: [N, 2]; goals, tentative: [N, 2] (rows of the other form are ignored);
+            has_goal: [N] bool, True where the agent gave a goal (v̄ = SP(x, g)), else its v̄.
+
+        Returns:
+            [N, 2] float64.
+        """
+        pos = torch.from_numpy(positions)
+        mask = torch.from_numpy(has_goal)
+        v_bar = clamp_speed(torch.from_numpy(tentative), m.world.v_max)
+        with m.lock:
+            if mask.any():
+                wanted = np.unique(goals[has_goal], axis=0)
+                if len(m.world.goals) + len(wanted) > self.settings.max_goals_per_map:
+                    # Per-goal distance tables grow with every new goal; start over rather than grow unbounded.
+                    m.world = World.build(m.spec, m.world.radius, m.world.v_max)
+                ids = m.world.add_goals(goals[has_goal])
+                v_bar[mask] = m.world.graph.sp(pos[mask], ids, m.world.v_max)
+            return self._rule(m, pos, v_bar).numpy()

@@ -1,0 +1,87 @@
+"""Server-side simulation of a stored scenario with the shared ``rollout`` (DESIGN §7).
+
+:func:`check_budget` runs in the request; :func:`run_simulation` is CPU-bound and runs in the
+service's worker pool, never on the event loop. Each run builds its own world, so concurrent
+simulations share nothing mutable with the velocity queries.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from server.errors import Invalid, TooLarge
+from server.services.models import ModelRegistry
+from server.settings import Settings
+from sim.episode import EpisodeConfig, rollout
+from sim.maps import Scenario
+from sim.rules import BaselinePolicy, ExpertPolicy, NotARoadMapError
+from sim.world import World
+
+BUILTIN = ("baseline", "expert")
+
+
+def check_budget(spec, runs: int, steps: int | None, settings: Settings) -> int:
+    """The horizon to simulate, after checking the request against the limits.
+
+    Raises:
+        Invalid: the map has no groups (nothing to simulate).
+        TooLarge: more runs or steps, or more agent slots × steps, than the settings allow.
+    """
+    if not isinstance(spec, Scenario):
+        raise Invalid([("map", "a map without groups cannot be simulated; upload a scenario")])
+    horizon = steps or spec.horizon
+    if runs > settings.max_simulation_runs:
+        raise TooLarge([("runs", f"at most {settings.max_simulation_runs} runs per request, got {runs}")])
+    if horizon > settings.max_simulation_steps:
+        raise TooLarge([("steps", f"at most {settings.max_simulation_steps} steps per simulation, got {horizon}")])
+    cost = runs * spec.max_agents * horizon
+    if cost > settings.max_simulation_agent_steps:
+        raise TooLarge([("steps", f"runs × max_agents × steps = {runs} × {spec.max_agents} × {horizon} = {cost} "
+                                  f"exceeds the limit {settings.max_simulation_agent_steps}")])
+    return horizon
+
+
+def _policy(name: str, world: World, models: ModelRegistry):
+    if name == "baseline":
+        return BaselinePolicy(world)
+    if name == "expert":
+        try:
+            return ExpertPolicy(world)
+        except NotARoadMapError as err:
+            raise Invalid([("policy", str(err))]) from None
+    from model.policy import LearnedPolicy
+
+    if models.store.get("models", name) is None:
+        raise Invalid([("policy", f"unknown policy {name!r}: 'baseline', 'expert' or a registered model id")])
+    return LearnedPolicy(world, models.net(name))
+
+
+def _finite(value):
+    """JSON has no NaN or infinity: an undefined metric (no arrivals) becomes null."""
+    value = value.item() if hasattr(value, "item") else value
+    return None if isinstance(value, float) and not math.isfinite(value) else value
+
+
+def run_simulation(spec: Scenario, policy: str, runs: int, seed: int, horizon: int, models: ModelRegistry) -> dict:
+    """Roll out ``runs`` seeded environments and return metrics and the recorded trajectory.
+
+    Returns:
+        ``{"policy", "steps", "seeds", "metrics", "trajectory": {"positions", "alive", "group"}, "wall_s"}``
+        with positions rounded to 1e-4 blocks (a playback does not need more, and JSON stays small).
+    """
+    spec = spec.model_copy(update={"horizon": horizon})
+    world = World.for_scenario(spec)
+    seeds = [seed + k for k in range(runs)]
+    start = time.perf_counter()
+    result = rollout(world, spec, _policy(policy, world, models), seeds=seeds, config=EpisodeConfig(record=True))
+    wall = time.perf_counter() - start
+    t = result.trajectory
+    return {
+        "policy": policy, "steps": horizon, "seeds": seeds, "wall_s": wall,
+        "metrics": [{k: _finite(v) for k, v in m.as_dict().items()} for m in result.metrics],
+        "trajectory": {"positions": np.round(t.positions.astype(np.float64), 4).tolist(),
+                       "alive": t.alive.astype(bool).tolist(), "group": t.group.astype(int).tolist()},
+    }

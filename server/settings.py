@@ -1,0 +1,78 @@
+"""Service configuration: one pydantic-settings ``Settings``, read from ``TRAFFIC_RULES_*`` variables.
+
+Every field has an embedded default, so ``traffic-rules serve`` starts with no set-up. Code gets
+the settings through :func:`get_settings` (a FastAPI dependency that tests override), never from
+a module-level instance.
+"""
+
+from __future__ import annotations
+
+import os
+from functools import lru_cache
+from pathlib import Path
+
+from pydantic import Field
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+from sim.maps import MapLimits
+
+PROJECT_ROOT = Path(__file__).resolve().parent.parent
+
+
+def default_data_dir() -> Path:
+    """``$XDG_DATA_HOME/traffic-rules``, else ``~/.local/share/traffic-rules`` (outside the work tree)."""
+    base = os.environ.get("XDG_DATA_HOME") or Path.home() / ".local" / "share"
+    return Path(base) / "traffic-rules"
+
+
+class Settings(BaseSettings):
+    """Everything the service can be configured with (env prefix ``TRAFFIC_RULES_``).
+
+    Attributes:
+        data_dir: holds ``traffic-rules.db`` (SQLite) and the ``maps/``, ``models/``, ``jobs/`` folders.
+        api_token: bearer token of the admin routes; unset, those routes refuse everyone (401).
+        shipped_models_dir: ``<dir>/*/`` model directories registered on start when not yet known.
+        default_model: model used for maps uploaded without one (else the newest registered).
+        scenarios_root: training jobs may read scenario folders only below this directory.
+    """
+
+    model_config = SettingsConfigDict(env_prefix="TRAFFIC_RULES_", extra="forbid", frozen=True)
+
+    data_dir: Path = Field(default_factory=default_data_dir)
+    api_token: str | None = None
+    shipped_models_dir: Path = PROJECT_ROOT / "models"
+    default_model: str = "il"
+    scenarios_root: Path = PROJECT_ROOT
+
+    # Limits: every request beyond one is answered with a 4xx, never a 500 or a hang.
+    max_body_bytes: int = Field(8 * 1024 * 1024, ge=1024)
+    max_map_side: int = Field(128, ge=2)
+    max_map_blocks: int = Field(128 * 128, ge=4)
+    max_obstacles: int = Field(4096, ge=1)
+    max_groups: int = Field(64, ge=1)
+    max_scenario_agents: int = Field(1000, ge=1)
+    max_horizon: int = Field(5000, ge=1)
+    max_agents_per_request: int = Field(2000, ge=1)
+    max_goals_per_map: int = Field(4096, ge=1)
+    max_simulation_runs: int = Field(16, ge=1)
+    max_simulation_steps: int = Field(2000, ge=1)
+    max_simulation_agent_steps: int = Field(200_000, ge=1)
+
+    map_cache_size: int = Field(32, ge=1)
+    simulation_workers: int = Field(1, ge=1)
+    max_running_jobs: int = Field(1, ge=1)
+    job_poll_s: float = Field(0.5, gt=0)
+    default_agent_radius: float = Field(0.3, gt=0, lt=1)
+    default_agent_v_max: float = Field(0.2, gt=0, le=1)
+
+    def map_limits(self) -> MapLimits:
+        """The map loader's limits, tightened to this service's."""
+        return MapLimits(max_side=self.max_map_side, max_blocks=self.max_map_blocks,
+                         max_obstacles=self.max_obstacles, max_groups=self.max_groups,
+                         max_agents=self.max_scenario_agents, max_horizon=self.max_horizon)
+
+
+@lru_cache
+def get_settings() -> Settings:
+    """The process's settings, read from the environment once."""
+    return Settings()

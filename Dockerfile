@@ -1,5 +1,4 @@
-# CPU-only image of traffic-rules. The service issue makes `serve` its entry point;
-# for now the image validates the shipped scenario sets.
+# CPU-only image of traffic-rules running the service as a non-root user with the shipped models.
 FROM python:3.11-slim
 RUN useradd --create-home app
 WORKDIR /app
@@ -8,8 +7,11 @@ COPY sim sim
 COPY model model
 COPY server server
 COPY scenarios scenarios
+COPY models models
 RUN pip install --no-cache-dir --index-url https://download.pytorch.org/whl/cpu torch==2.13.0 \
  && pip install --no-cache-dir .
 USER app
+ENV TRAFFIC_RULES_DATA_DIR=/home/app/data
+EXPOSE 8000
 ENTRYPOINT ["traffic-rules"]
-CMD ["validate", "--summary", "scenarios/il_train", "scenarios/rl_train", "scenarios/test"]
+CMD ["serve", "--host", "0.0.0.0", "--port", "8000"]

@@ -23,7 +23,6 @@ import hashlib
 import io
 import json
 import os
-import tempfile
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -32,6 +31,7 @@ import numpy as np
 import torch
 
 from sim.blocks import BlockGrid
+from sim.files import atomic_write
 from sim.episode import EpisodeConfig, EpisodeResult, rollout
 from sim.maps import Scenario
 from sim.rules import ExpertPolicy
@@ -245,21 +245,6 @@ def collect(scenario: Scenario, policy_for: Callable[[World, ExpertPolicy], Call
     recorder = StateRecorder(world, expert, every)
     result = rollout(world, scenario, policy_for(world, expert), seeds, EpisodeConfig(), on_step=recorder)
     return recorder.samples(), result, world
-
-
-def atomic_write(path: Path, data: bytes) -> None:
-    """Write to a temporary file beside ``path``, flush it to disk, then rename it over ``path``."""
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.chmod(tmp, 0o644)  # mkstemp makes files private; these are meant to be read
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def write_checkpoint(directory: str | os.PathLike, round_index: int, payload: dict) -> Path:

@@ -24,7 +24,6 @@ import json
 import math
 import os
 import subprocess
-import tempfile
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
 from pathlib import Path
@@ -36,6 +35,7 @@ from safetensors.torch import load as st_load
 from safetensors.torch import save as st_save
 
 from model.grnn import GRNN, GRNNConfig, parameter_count
+from sim.files import atomic_write
 
 FORMAT_VERSION = 1
 WEIGHTS_FILE = "model.safetensors"
@@ -121,8 +121,8 @@ def save(directory: str | os.PathLike, net: GRNN, meta: ModelMeta) -> Path:
         "date": meta.date or _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
     }
     text = json.dumps(sidecar, indent=2, sort_keys=True, allow_nan=False) + "\n"
-    _atomic_write(directory / WEIGHTS_FILE, blob)
-    _atomic_write(directory / SIDECAR_FILE, text.encode())
+    atomic_write(directory / WEIGHTS_FILE, blob)
+    atomic_write(directory / SIDECAR_FILE, text.encode())
     return directory
 
 
@@ -244,17 +244,3 @@ def _jsonable(value: Any) -> Any:
     if value is None or isinstance(value, (bool, int, float, str)):
         return value
     raise TypeError(f"cannot store {type(value).__name__} in {SIDECAR_FILE}: {value!r}")
-
-
-def _atomic_write(path: Path, data: bytes) -> None:
-    """Write to a temporary file in the same directory, flush to disk, then rename over ``path``."""
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise

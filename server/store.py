@@ -26,6 +26,8 @@ from typing import Any
 
 import numpy as np
 
+from sim import files
+
 _SCHEMA = """
 CREATE TABLE IF NOT EXISTS maps (
     id TEXT PRIMARY KEY, name TEXT NOT NULL, kind TEXT NOT NULL, spec TEXT NOT NULL,
@@ -40,29 +42,10 @@ CREATE TABLE IF NOT EXISTS jobs (
 _JSON_COLUMNS = {"spec", "meta", "request"}
 
 
-def fsync_dir(path: Path) -> None:
-    """Make a rename inside ``path`` durable (POSIX needs the directory itself synced)."""
-    fd = os.open(path, os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
-
-
 def atomic_write(path: Path, data: bytes) -> None:
-    """Write to a temporary name in the same directory, fsync, rename over ``path``, fsync the directory."""
+    """Durable write that also creates the folder (the store lays out its tree lazily)."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    fsync_dir(path.parent)
+    files.atomic_write(path, data)
 
 
 class Store:
@@ -155,7 +138,7 @@ class Store:
             with open(f, "rb") as fh:
                 os.fsync(fh.fileno())
         os.replace(source, target)
-        fsync_dir(target.parent)
+        files.fsync_dir(target.parent)
 
     def remove_dir(self, path: Path) -> None:
         shutil.rmtree(path, ignore_errors=True)

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
@@ -26,6 +25,7 @@ import pydantic
 from pydantic import BaseModel, ConfigDict, Field, StrictInt
 
 from sim.blocks import components, narrow_blocks, occupancy
+from sim.files import atomic_write
 
 FORMAT_VERSION = 1
 
@@ -322,14 +322,4 @@ def dumps(spec: Map) -> str:
 
 def save(spec: Map, path: str | os.PathLike) -> None:
     """Write atomically: a crash mid-write never leaves a half-written file behind."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(dumps(spec))
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    atomic_write(path, dumps(spec).encode("utf-8"))

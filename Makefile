@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: run test install clean
+.PHONY: run test serve install clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -17,6 +17,9 @@ run: $(STAMP)
 	$(BIN)/traffic-rules validate --summary scenarios/il_train scenarios/rl_train scenarios/test
 	$(BIN)/traffic-rules simulate scenarios/test/test-000.json --policy baseline --runs 3
 	$(BIN)/traffic-rules simulate scenarios/test/test-000.json --policy expert --runs 3
+
+serve: $(STAMP)
+	$(BIN)/traffic-rules serve
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q

@@ -21,10 +21,11 @@ PolicyFactory = Callable[[World], Callable]
 
 
 def run_scenario(
-    scenario: Scenario, factory: PolicyFactory, runs: int, seed: int = 0, config: EpisodeConfig = EpisodeConfig()
+    scenario: Scenario, factory: PolicyFactory, runs: int, seed: int = 0, config: EpisodeConfig = EpisodeConfig(),
+    world: World | None = None,
 ):
     """``runs`` episodes of one scenario as one batch; run ``k`` uses seed ``seed + k``."""
-    world = World.for_scenario(scenario)
+    world = world or World.for_scenario(scenario)
     policy = factory(world)
     return rollout(world, scenario, policy, seeds=[seed + k for k in range(runs)], config=config)
 
@@ -66,17 +67,21 @@ def evaluate(
     """
     out: dict = {"policies": {}, "scenarios": [s.name for s in scenarios], "runs": runs, "seed": seed,
                  "per_scenario": {}}
-    for name, factory in policies.items():
-        start = time.perf_counter()
-        per = {}
-        for scenario in scenarios:
+    per: dict[str, dict[str, list[EpisodeMetrics]]] = {name: {} for name in policies}
+    wall = dict.fromkeys(policies, 0.0)
+    for scenario in scenarios:
+        world = World.for_scenario(scenario)  # built once, shared by every policy
+        for name, factory in policies.items():
             if progress:
                 progress(name, scenario.name)
-            per[scenario.name] = run_scenario(scenario, factory, runs, seed).metrics
-        summary = summarise(per)
-        summary["wall_s"] = time.perf_counter() - start
+            start = time.perf_counter()
+            per[name][scenario.name] = run_scenario(scenario, factory, runs, seed, world=world).metrics
+            wall[name] += time.perf_counter() - start
+    for name in policies:
+        summary = summarise(per[name])
+        summary["wall_s"] = wall[name]
         out["policies"][name] = summary
-        out["per_scenario"][name] = {k: [m.as_dict() for m in v] for k, v in per.items()}
+        out["per_scenario"][name] = {k: [m.as_dict() for m in v] for k, v in per[name].items()}
     return out
 
 

@@ -17,6 +17,7 @@ run: $(STAMP)
 	$(BIN)/traffic-rules validate --summary scenarios/il_train scenarios/rl_train scenarios/test
 	$(BIN)/traffic-rules simulate scenarios/test/test-000.json --policy baseline --runs 3
 	$(BIN)/traffic-rules simulate scenarios/test/test-000.json --policy expert --runs 3
+	$(BIN)/traffic-rules simulate scenarios/test/test-000.json --policy il=models/il --runs 3
 
 serve: $(STAMP)
 	$(BIN)/traffic-rules serve

@@ -2,25 +2,32 @@
 
 import json
 
-import numpy as np
-from fastapi import APIRouter, Depends, WebSocket, WebSocketDisconnect
+from fastapi import APIRouter, Depends, Request, Response, WebSocket, WebSocketDisconnect
 from fastapi.concurrency import run_in_threadpool
 from pydantic import ValidationError
 
-from server.deps import Services, agent_arrays, get_services, loaded_map, velocity_batch
+from server.deps import Services, agent_arrays, get_services
 from server.errors import ServiceError, format_loc
 from server.schemas import ErrorOut, VelocitiesIn, VelocitiesOut
-from server.services.maps import LoadedMap
 from server.settings import Settings, get_settings
 
 router = APIRouter(prefix="/maps", tags=["velocities"])
 
 
-@router.post("/{map_id}/velocities", responses={404: {"model": ErrorOut}, 413: {"model": ErrorOut}})
-def velocities(batch: tuple[np.ndarray, ...] = Depends(velocity_batch), m: LoadedMap = Depends(loaded_map),
-               services: Services = Depends(get_services)) -> VelocitiesOut:
-    """Velocities in request order: ``goal`` agents get SP + rule, ``tentative_velocity`` agents the rule only."""
-    return VelocitiesOut(velocities=services.maps.velocities(m, *batch).tolist(), rule=m.rule)
+@router.post("/{map_id}/velocities", response_model=VelocitiesOut,
+             responses={404: {"model": ErrorOut}, 413: {"model": ErrorOut}})
+def velocities(map_id: str, body: VelocitiesIn, request: Request) -> Response:
+    """Velocities in request order: ``goal`` agents get SP + rule, ``tentative_velocity`` agents the rule only.
+
+    The hot route of the service, kept lean: no sub-dependencies (with ``dependency_overrides``
+    set, FastAPI re-analyses each one per request, and runs each sync one in the threadpool),
+    and the response is encoded straight from the array, not re-validated agent by agent.
+    """
+    services = get_services(request)
+    batch = agent_arrays(body, services.maps.settings)
+    m = services.maps.loaded(map_id)
+    v = services.maps.velocities(m, *batch)
+    return Response(json.dumps({"velocities": v.tolist(), "rule": m.rule}), media_type="application/json")
 
 
 def _errors(err: ValidationError) -> list[dict]:

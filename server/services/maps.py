@@ -185,10 +185,11 @@ class MapService:
         v_bar = clamp_speed(torch.from_numpy(tentative), m.world.v_max)
         with m.lock:
             if mask.any():
-                wanted = np.unique(goals[has_goal], axis=0)
+                # Agents share a few goals: register (and look up) each distinct goal once, not per agent.
+                wanted, inverse = np.unique(goals[has_goal], axis=0, return_inverse=True)
                 if len(m.world.goals) + len(wanted) > self.settings.max_goals_per_map:
                     # Per-goal distance tables grow with every new goal; start over rather than grow unbounded.
                     m.world = World.build(m.spec, m.world.radius, m.world.v_max)
-                ids = m.world.add_goals(goals[has_goal])
+                ids = m.world.add_goals(wanted)[torch.from_numpy(inverse.reshape(-1))]
                 v_bar[mask] = m.world.graph.sp(pos[mask], ids, m.world.v_max)
             return self._rule(m, pos, v_bar).numpy()

@@ -99,6 +99,13 @@ def test_sigkill_and_restart_keeps_everything(tmp_path):
         rules = c.get(f"/maps/{map_id}/rules").json()
         query = {"agents": [{"position": [2.5, 0.5], "goal": [3.5, 5.5]}]}
         velocities = c.post(f"/maps/{map_id}/velocities", json=query).json()
+        # The real uvicorn process serves the stream too (TestClient would not notice a missing
+        # WebSocket library).
+        from websockets.sync.client import connect
+
+        with connect(f"ws://127.0.0.1:{server.port}/maps/{map_id}/stream") as ws:
+            ws.send(json.dumps(query))
+            assert json.loads(ws.recv()) == velocities
         job = c.post("/jobs", json={"kind": "il", "config": TINY_IL, "scenarios": "train", "validation": "val"},
                      headers=ADMIN).json()
         workers.append(job["pid"])

@@ -64,34 +64,41 @@ class BlockVisibility:
         """
         n_b, n_t, n_r = len(self.ij), len(targets), len(self.rects)
         shrunk = geo.inflate(self.rects, -geo.EPS)
+        empty = shapely.is_empty(self.free)
+        free_t = geo.points_free(targets, self.rects, self.width, self.height, self.radius)
+        # NEVER pairs first: they need no rectangle lists, and they are most pairs. A block
+        # inside the shadows of the rectangles shrunk by _SHADOW_EPS always has a rectangle
+        # (shrunk by the smaller EPS) meeting its hull, so it is never ALWAYS either.
+        never = empty[:, None] | ~free_t[None]
+        if n_r:
+            corners = geo.inflate(self.rects, -_SHADOW_EPS)[:, [0, 1, 0, 3, 2, 1, 2, 3]].reshape(-1, 4, 2)
+            reach = 2.0 * (self.width + self.height)
+            blocks = np.flatnonzero(~empty)
+            span = np.array([[0.0, 0.0], [self.width, 0.0], [0.0, self.height], [self.width, self.height]])
+            for t in np.flatnonzero(free_t):
+                shadow = _shadow(corners, targets[t], reach, np.linalg.norm(span - targets[t], axis=-1).max())
+                never[blocks[shapely.covers(shadow, self.free[blocks])], t] = True
+        # Rectangles meeting some cell's hull, for the other pairs only.
+        c_all, t_all = np.nonzero(~never[self.cell_block])
         found = []
-        step = max(1, (1 << 22) // max(1, len(self.cells) * n_r))
-        for s in range(0, n_t, step):
-            tg = targets[s:s + step]
-            lo = np.minimum(self.cells[:, None, :2], tg[None])[:, :, None]
-            hi = np.maximum(self.cells[:, None, 2:], tg[None])[:, :, None]
+        step = max(1, (1 << 22) // max(1, n_r))
+        for s in range(0, len(c_all), step):
+            cc, tt = c_all[s:s + step], t_all[s:s + step]
+            tg = targets[tt]
+            lo = np.minimum(self.cells[cc, :2], tg)[:, None]
+            hi = np.maximum(self.cells[cc, 2:], tg)[:, None]
             # Bounding boxes first; the exact hull test runs only on the survivors.
-            c, t, r = np.nonzero((lo[..., 0] <= shrunk[:, 2]) & (shrunk[:, 0] <= hi[..., 0])
-                                 & (lo[..., 1] <= shrunk[:, 3]) & (shrunk[:, 1] <= hi[..., 1]))
-            hit = geo.cone_hits_rect(self.cells[c], tg[t], shrunk[r])
-            found.append(np.unique((self.cell_block[c[hit]] * n_t + s + t[hit]) * n_r + r[hit]))
+            k, r = np.nonzero((lo[..., 0] <= shrunk[:, 2]) & (shrunk[:, 0] <= hi[..., 0])
+                              & (lo[..., 1] <= shrunk[:, 3]) & (shrunk[:, 1] <= hi[..., 1]))
+            c, t = cc[k], tt[k]
+            hit = geo.cone_hits_rect(self.cells[c], targets[t], shrunk[r])
+            found.append(np.unique((self.cell_block[c[hit]] * n_t + t[hit]) * n_r + r[hit]))
         key = np.unique(np.concatenate(found)) if found else np.zeros(0, np.int64)
         pair, rect = key // max(1, n_r), key % max(1, n_r)
         status = np.full(n_b * n_t, ALWAYS, dtype=np.int8)
         status[pair] = MAYBE
         status = status.reshape(n_b, n_t)
-        corners = geo.inflate(self.rects, -_SHADOW_EPS)[:, [0, 1, 0, 3, 2, 1, 2, 3]].reshape(-1, 4, 2)
-        reach = 2.0 * (self.width + self.height)
-        for t in np.flatnonzero((status == MAYBE).any(0)):
-            away = corners - targets[t]
-            far = corners + away / np.linalg.norm(away, axis=-1, keepdims=True) * reach
-            shadow = shapely.union_all(shapely.convex_hull(
-                shapely.linestrings(np.concatenate([corners, far], axis=1))))
-            shapely.prepare(shadow)
-            blocks = np.flatnonzero(status[:, t] == MAYBE)
-            status[blocks[shapely.covers(shadow, self.free[blocks])], t] = NEVER
-        status[shapely.is_empty(self.free)] = NEVER
-        status[:, ~geo.points_free(targets, self.rects, self.width, self.height, self.radius)] = NEVER
+        status[never] = NEVER
         keep = status.reshape(-1)[pair] == MAYBE
         count = np.bincount(pair[keep], minlength=n_b * n_t)
         return {"status": status, "start": np.cumsum(count) - count, "count": count, "rect": rect[keep]}
@@ -204,6 +211,42 @@ class BlockVisibility:
         ok = free & torch.isfinite(sd) & (sd > 0) & (win < len(entry))
         sd = torch.where(free, sd, torch.inf)
         return torch.where(blk >= 0, sd, torch.nan), torch.where(ok[:, None], wp, x)
+
+
+def _shadow(corners: np.ndarray, target: np.ndarray, reach: float, radius: float, near: int = 24):
+    """The union of the shadows the rectangles (given by ``corners``) cast from ``target``.
+
+    A shadow is the hull of a rectangle's corners and of those corners pushed ``reach``
+    away from the target. Only its part within ``radius`` of the target (the map) matters,
+    so a shadow whose in-map part lies inside the union of the ``near`` closest ones is
+    left out: the union over the map is the same set, found with far fewer polygons. The
+    test uses each shadow cut at a reach that still contains that part (its far edges are
+    at least ``reach' * cos(angle / 2)`` from the target, ``angle`` the one it subtends).
+
+    Shapes: corners [R, 4, 2], target [2] -> prepared polygon
+    """
+    away = corners - target
+    unit = away / np.linalg.norm(away, axis=-1, keepdims=True)
+    hulls = shapely.convex_hull(shapely.linestrings(np.concatenate([corners, corners + unit * reach], axis=1)))
+    if len(corners) <= near:
+        shadow = shapely.union_all(hulls)
+        shapely.prepare(shadow)
+        return shadow
+    lo, hi = corners[:, 0], corners[:, 3]
+    gap = np.maximum(np.maximum(lo - target, target - hi), 0.0)
+    order = np.argsort((gap ** 2).sum(-1), kind="stable")
+    head, rest = order[:near], order[near:]
+    union = shapely.union_all(hulls[head])
+    shapely.prepare(union)
+    cos = np.einsum("rid,rjd->rij", unit[rest], unit[rest]).min((1, 2))
+    half = np.sqrt(np.clip((1.0 + cos) / 2.0, 0.0, 1.0))
+    cut = np.minimum(reach, 1.01 * radius / np.maximum(half, 1e-12) + 1.0)
+    probe = shapely.convex_hull(shapely.linestrings(
+        np.concatenate([corners[rest], corners[rest] + unit[rest] * cut[:, None, None]], axis=1)))
+    hidden = shapely.covers(union, probe)
+    shadow = shapely.union_all(np.concatenate([[union], hulls[rest[~hidden]]]))
+    shapely.prepare(shadow)
+    return shadow
 
 
 def _expand(start: torch.Tensor, length: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:

@@ -287,3 +287,45 @@ def visible(p, q, rects, eps: float = EPS):
         return xp.ones(shape, dtype=bool) if xp is np else torch.ones(shape, dtype=torch.bool)
     hit = segment_hits_rect(p[..., None, :], q[..., None, :], rects, eps)
     return ~(hit.any(-1) if _xp(p) is np else hit.any(dim=-1))
+
+
+def mutual_visibility(points: np.ndarray, rects: np.ndarray, eps: float = EPS,
+                      near: int = 8, chunk: int = 1 << 21) -> np.ndarray:
+    """All-pairs ``visible(points[:, None], points[None], rects)``, bit for bit, but pruned.
+
+    The relation is symmetric, so only pairs ``i < j`` are tested. Each pair is first
+    clipped against the ``near`` rectangles closest to either end (most blocked segments
+    are blocked there); the survivors are tested only against the rectangles whose box
+    overlaps the segment's box, the only ones ``segment_hits_rect`` can report. Every test
+    is the same kernel on the same operands, so the answer equals the dense one exactly.
+
+    Shapes: points [V, 2] (numpy), rects [R, 4] -> [V, V]
+    """
+    n = len(points)
+    vis = np.ones((n, n), dtype=bool)
+    if n == 0 or len(rects) == 0:
+        return vis
+    i, j = np.triu_indices(n, 1)
+    gap = np.maximum(np.maximum(rects[None, :, :2] - points[:, None], points[:, None] - rects[None, :, 2:]), 0.0)
+    nearest = np.argsort((gap ** 2).sum(-1), axis=1, kind="stable")[:, :near]
+    alive = np.ones(len(i), dtype=bool)
+    for k in range(nearest.shape[1]):
+        for end in (i, j):
+            a = np.flatnonzero(alive)
+            hit = segment_hits_rect(points[i[a]], points[j[a]], rects[nearest[end[a], k]], eps)
+            alive[a[hit]] = False
+    a = np.flatnonzero(alive)
+    step = max(1, chunk // len(rects))
+    for s in range(0, len(a), step):
+        b = a[s:s + step]
+        p, q = points[i[b]], points[j[b]]
+        lo, hi = np.minimum(p, q), np.maximum(p, q)
+        # A hit needs the segment inside the shrunk rectangle somewhere: boxes must overlap.
+        c, r = np.nonzero((lo[:, None] < rects[None, :, 2:]).all(-1) & (rects[None, :, :2] < hi[:, None]).all(-1))
+        blocked = np.zeros(len(b), dtype=bool)
+        blocked[c[segment_hits_rect(p[c], q[c], rects[r], eps)]] = True
+        alive[b] = ~blocked
+    vis[i, j] = alive
+    vis[j, i] = alive
+    vis[np.arange(n), np.arange(n)] = visible(points, points, rects, eps)
+    return vis

@@ -54,7 +54,7 @@ class VisibilityGraph:
         corners = geo.inflate(obstacles, self.radius)[:, [0, 1, 0, 3, 2, 1, 2, 3]].reshape(-1, 2)
         keep = geo.points_free(corners, self.rects, self.width, self.height, self.radius)
         self.vertices: np.ndarray = np.unique(corners[keep], axis=0)
-        vis = geo.visible(self.vertices[:, None], self.vertices[None, :], self.rects)
+        vis = geo.mutual_visibility(self.vertices, self.rects)
         length = np.linalg.norm(self.vertices[:, None] - self.vertices[None, :], axis=-1)
         # All-pairs distances between vertices; csgraph treats zeros as "no edge", which is
         # fine because vertices are unique.

@@ -238,3 +238,38 @@ def test_random_maps_match_reference(rects, radius, seed):
     np.testing.assert_allclose(graph.distance(x, g), want, rtol=1e-6)
     got = graph.sd(torch.as_tensor(x), torch.as_tensor(graph.add_goals(g))).numpy()
     np.testing.assert_allclose(got, want, rtol=1e-6)
+
+
+def _many_rect_map(seed: int, size: int = 24, n: int = 40) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    lo = rng.integers(0, size - 1, (n, 2))
+    return np.concatenate([lo, np.minimum(size, lo + rng.integers(1, 4, (n, 2)))], 1).astype(float)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_mutual_visibility_equals_dense(seed):
+    obstacles = _many_rect_map(seed)
+    rects = geo.config_rects(obstacles, 24, 24, 0.3)
+    corners = geo.inflate(obstacles, 0.3)[:, [0, 1, 0, 3, 2, 1, 2, 3]].reshape(-1, 2)
+    pts = np.concatenate([corners, np.random.default_rng(seed).uniform(0, 24, (60, 2))])
+    want = geo.visible(pts[:, None], pts[None], rects)
+    assert np.array_equal(geo.mutual_visibility(pts, rects, near=4, chunk=1 << 12), want)
+
+
+@pytest.mark.parametrize("seed", [None, 0, 1])
+def test_pruned_shadow_covers_the_same_blocks(seed):
+    from sim.blockvis import _SHADOW_EPS, BlockVisibility, _shadow
+
+    if seed is None:  # road map: 2x2 buildings, 2-wide roads
+        obstacles = np.array([[x, y, x + 2, y + 2] for x in range(2, 22, 4) for y in range(2, 22, 4)], float)
+    else:
+        obstacles = _many_rect_map(seed)
+    blocks = BlockVisibility(24, 24, obstacles, 0.3)
+    corners = geo.inflate(blocks.rects, -_SHADOW_EPS)[:, [0, 1, 0, 3, 2, 1, 2, 3]].reshape(-1, 4, 2)
+    graph = VisibilityGraph.build(24, 24, obstacles, 0.3)
+    assert len(corners) > 8
+    for t in graph.vertices[::3]:
+        full = shapely.union_all(shapely.convex_hull(shapely.linestrings(np.concatenate(
+            [corners, corners + (corners - t) / np.linalg.norm(corners - t, axis=-1, keepdims=True) * 96.0], 1))))
+        got = shapely.covers(_shadow(corners, t, 96.0, np.sqrt(2) * 24, near=8), blocks.free)
+        assert np.array_equal(got, shapely.covers(full, blocks.free))

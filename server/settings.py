@@ -46,8 +46,10 @@ class Settings(BaseSettings):
 
     # Limits: every request beyond one is answered with a 4xx, never a 500 or a hang.
     max_body_bytes: int = Field(8 * 1024 * 1024, ge=1024)
-    max_map_side: int = Field(128, ge=2)
-    max_map_blocks: int = Field(128 * 128, ge=4)
+    # Uploads build the map's visibility tables, which grow steeply with size (64×64 about 9 s
+    # on two cores, 128×128 minutes): beyond 64 a request would look like a hang.
+    max_map_side: int = Field(64, ge=2)
+    max_map_blocks: int = Field(64 * 64, ge=4)
     max_obstacles: int = Field(4096, ge=1)
     max_groups: int = Field(64, ge=1)
     max_scenario_agents: int = Field(1000, ge=1)

@@ -302,6 +302,9 @@ def run_uploads(client, admin, args) -> list[dict]:
                 capped = side
                 row["note"] = f"no 201 within {args.upload_cap_s:g} s (client gave up)"
                 break
+            if r.status_code == 422 and "exceeds the limit" in r.text:
+                row["note"] = "refused by the service's map-size limit (422)"
+                break
             ms.append((time.perf_counter() - start) * 1e3)
             if r.status_code != 201:
                 raise RuntimeError(f"upload {side}: {r.status_code} {r.text[:300]}")

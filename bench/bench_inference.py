@@ -20,9 +20,6 @@ Prints machine info, the command and a Markdown table; saves a log-log plot.
 from __future__ import annotations
 
 import argparse
-import math
-import os
-import platform
 import sys
 import time
 from pathlib import Path
@@ -38,23 +35,14 @@ from model.grnn import GRNN, GRNNConfig, parameter_count  # noqa: E402
 from model.policy import LearnedPolicy  # noqa: E402
 from sim.maps import load  # noqa: E402
 from sim.world import World  # noqa: E402
+from _machine import machine_info  # noqa: E402
 
 AGENTS = (10, 40, 120, 240, 1000, 4000)
 PAPER_MS_AT_240 = 400.0  # paper Fig. FPS, §V
 
 
 def machine() -> str:
-    cpu = platform.processor() or platform.machine()
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    load_avg = os.getloadavg()[0] if hasattr(os, "getloadavg") else math.nan
-    return (f"{platform.platform()}; {cpu}; cpus {os.cpu_count()}, load {load_avg:.1f}; python "
-            f"{platform.python_version()}; torch {torch.__version__}, {torch.get_num_threads()} thread(s)")
+    return machine_info()
 
 
 def free_positions(world: World, n: int, rng: np.random.Generator) -> torch.Tensor:

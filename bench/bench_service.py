@@ -30,7 +30,6 @@ import argparse
 import json
 import math
 import os
-import platform
 import secrets
 import socket
 import statistics
@@ -48,6 +47,7 @@ sys.path.insert(0, str(ROOT))
 
 from sim.maps import parse  # noqa: E402
 from sim.world import World  # noqa: E402
+from _machine import machine_info  # noqa: E402
 
 SCENARIO = ROOT / "scenarios" / "test" / "test-016.json"
 AGENTS = (1, 40, 240)
@@ -59,22 +59,10 @@ TARGET_UPLOAD_MS_64 = 200.0
 
 
 def machine() -> str:
-    cpu = platform.processor() or platform.machine()
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
     import fastapi
-    import torch
     import uvicorn
 
-    load_avg = os.getloadavg()[0] if hasattr(os, "getloadavg") else math.nan
-    return (f"{platform.platform()}; {cpu}; cpus {os.cpu_count()}, load {load_avg:.1f}; python "
-            f"{platform.python_version()}; torch {torch.__version__}; fastapi {fastapi.__version__}; "
-            f"uvicorn {uvicorn.__version__}; httpx {httpx.__version__}")
+    return machine_info(f"fastapi {fastapi.__version__}", f"uvicorn {uvicorn.__version__}", f"httpx {httpx.__version__}")
 
 
 def free_port() -> int:

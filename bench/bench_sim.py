@@ -21,8 +21,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
-import platform
 import sys
 import time
 from dataclasses import dataclass
@@ -41,6 +39,7 @@ from sim.episode import make_simulator, rollout  # noqa: E402
 from sim.maps import Scenario, load  # noqa: E402
 from sim.rules import BaselinePolicy  # noqa: E402
 from sim.world import World  # noqa: E402
+from _machine import machine_info  # noqa: E402
 
 try:
     import pyrvo
@@ -212,18 +211,7 @@ def run(spec: Scenario, world: World, seeds: list[int], navigator: str) -> Run:
 
 
 def machine() -> str:
-    cpu = platform.processor() or platform.machine()
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    load_avg = os.getloadavg()[0] if hasattr(os, "getloadavg") else math.nan
-    rvo = f"pyrvo {pyrvo_version()}" if pyrvo else "pyrvo not installed"
-    return (f"{platform.platform()}; {cpu}; cpus {os.cpu_count()}, load {load_avg:.1f}; python "
-            f"{platform.python_version()}; torch {torch.__version__}, {torch.get_num_threads()} thread(s); {rvo}")
+    return machine_info(f"pyrvo {pyrvo_version()}" if pyrvo else "pyrvo not installed")
 
 
 def pyrvo_version() -> str:

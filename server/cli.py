@@ -88,19 +88,34 @@ def _positive(value: str) -> int:
     return n
 
 
-def cmd_info(args: argparse.Namespace) -> int:
-    from sim.blocks import BlockGrid, CellType
-    from sim.maps import MapError, Scenario, load
-    from sim.paths import VisibilityGraph
+def _spec_or_exit(path: str):
+    """Load a map or scenario, or print its located error and exit 2."""
+    from sim.maps import MapError, load
 
     try:
-        spec = load(args.file)
+        return load(path)
     except MapError as err:
-        print(f"error {args.file}: {err}", file=sys.stderr)
-        return EXIT_INVALID
+        print(f"error {path}: {err}", file=sys.stderr)
+        raise SystemExit(EXIT_INVALID) from None
+
+
+def _graph(spec, radius: float | None):
+    """The visibility graph for ``--radius``, else the scenario's agent radius, else 0.3."""
+    from sim.maps import Scenario
+    from sim.paths import VisibilityGraph
+
+    if radius is None:
+        radius = spec.agent.radius if isinstance(spec, Scenario) else 0.3
+    return radius, VisibilityGraph.build(spec.width, spec.height, spec.obstacle_array(), radius)
+
+
+def cmd_info(args: argparse.Namespace) -> int:
+    from sim.blocks import BlockGrid, CellType
+    from sim.maps import Scenario
+
+    spec = _spec_or_exit(args.file)
     grid = BlockGrid.from_map(spec)
-    radius = args.radius if args.radius is not None else (spec.agent.radius if isinstance(spec, Scenario) else 0.3)
-    graph = VisibilityGraph.build(spec.width, spec.height, spec.obstacle_array(), radius)
+    radius, graph = _graph(spec, args.radius)
     types = grid.cell_types()
     cells = None if types is None else {t.name.lower(): int((types == t).sum()) for t in CellType if t}
     info = {
@@ -125,14 +140,7 @@ def cmd_info(args: argparse.Namespace) -> int:
 def cmd_path(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from sim.maps import MapError, Scenario, load
-    from sim.paths import VisibilityGraph
-
-    try:
-        spec = load(args.map)
-    except MapError as err:
-        print(f"error {args.map}: {err}", file=sys.stderr)
-        return EXIT_INVALID
+    spec = _spec_or_exit(args.map)
     try:
         queries = np.asarray(json.loads(Path(args.queries).read_text()), dtype=np.float64)
     except (OSError, ValueError) as err:
@@ -142,8 +150,7 @@ def cmd_path(args: argparse.Namespace) -> int:
         print(f"error {args.queries}: expected [[[sx, sy], [gx, gy]], ...] of finite numbers, "
               f"got an array of shape {list(queries.shape)}", file=sys.stderr)
         return EXIT_INVALID
-    radius = args.radius if args.radius is not None else (spec.agent.radius if isinstance(spec, Scenario) else 0.3)
-    graph = VisibilityGraph.build(spec.width, spec.height, spec.obstacle_array(), radius)
+    radius, graph = _graph(spec, args.radius)
     dist = graph.distance(queries[:, 0], queries[:, 1])
     out = [None if not np.isfinite(d) else float(d) for d in dist]
     if args.json:
@@ -200,13 +207,9 @@ def _policy_factory(spec: str):
 
 
 def _scenario_or_exit(path: str):
-    from sim.maps import MapError, Scenario, load
+    from sim.maps import Scenario
 
-    try:
-        spec = load(path)
-    except MapError as err:
-        print(f"error {path}: {err}", file=sys.stderr)
-        raise SystemExit(EXIT_INVALID) from None
+    spec = _spec_or_exit(path)
     if not isinstance(spec, Scenario):
         print(f"error {path}: a map without groups cannot be simulated (add \"groups\")", file=sys.stderr)
         raise SystemExit(EXIT_INVALID)

@@ -160,8 +160,10 @@ def centered_ranks(fitness: torch.Tensor) -> torch.Tensor:
 def tell(state: ESState, config: ESConfig, eps: torch.Tensor, fitness: torch.Tensor) -> ESState:
     """One ascent step from the fitness of ``ask``'s candidates; returns a new state.
 
-    g = (1 / (B σ)) Σ_k u_k ε_k − λ θ (λ = weight decay); SGD: θ ← θ + η_t g, Adam: bias-
-    corrected moments of g. Then t ← t + 1 and α ← α_{t+1}. Never mutates ``state``.
+    g = (1 / σ) Σ_k u_k ε_k − λ θ (λ = weight decay), the paper's Alg. 1 step without a 1/B:
+    the Wierstra utilities are already normalised (their positive part sums to one), so the
+    1/B of Salimans' plain-fitness estimator is inside them; a second 1/B would shrink the
+    paper's η = 2e-4 by B. SGD: θ ← θ + η_t g, Adam: bias-corrected moments of g. Then t ← t + 1 and α ← α_{t+1}. Never mutates ``state``.
     Shapes: ``eps [B, P]``, ``fitness [B]``.
     """
     b, p = config.population, state.theta.numel()
@@ -169,7 +171,7 @@ def tell(state: ESState, config: ESConfig, eps: torch.Tensor, fitness: torch.Ten
         raise ValueError(f"expected eps [{b}, {p}] and fitness [{b}], "
                          f"got {tuple(eps.shape)} and {tuple(fitness.shape)}")
     u = wierstra_utilities(fitness).to(state.theta.dtype)
-    g = (u @ eps) / (b * config.sigma) - config.weight_decay * state.theta
+    g = (u @ eps) / config.sigma - config.weight_decay * state.theta
     lr = lr_at(config, state.iteration)
     m, v = state.m, state.v
     if config.optimizer == "sgd":

@@ -6,6 +6,7 @@ import argparse
 import json
 import sys
 from collections.abc import Sequence
+from dataclasses import replace
 from pathlib import Path
 
 EXIT_INVALID = 2
@@ -283,8 +284,6 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
 
 
 def cmd_train_il(args: argparse.Namespace) -> int:
-    from dataclasses import replace
-
     import torch
     from tqdm import tqdm
 
@@ -374,6 +373,108 @@ def cmd_serve(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_train_rl(args: argparse.Namespace) -> int:
+    import torch
+    from tqdm import tqdm
+
+    from model.grnn import GRNN
+    from model.rl import CHECKPOINT_DIR, Hooks, RLConfig, load_checkpoint, output_hooks, train
+    from model.weights import WeightsError, load
+
+    torch.set_num_threads(args.threads)
+    out = Path(args.out)
+    checkpoint = out / CHECKPOINT_DIR
+    if "scenarios/test" in Path(args.validation).resolve().as_posix():
+        print(f"error {args.validation}: the test set must stay unseen; validate on another set", file=sys.stderr)
+        return EXIT_INVALID
+    if Path(args.validation).resolve() == Path(args.scenarios).resolve():
+        print(f"error {args.validation}: validation scenarios must be kept apart from the training set",
+              file=sys.stderr)
+        return EXIT_INVALID
+    state, init_net = None, None
+    if args.resume and (checkpoint / "latest.json").exists():
+        state, config, architecture = load_checkpoint(checkpoint)
+        given = {k: v for k, v in {"seed": args.seed, "horizon": args.horizon}.items() if v is not None}
+        if args.population is not None:
+            given["population"] = args.population
+        saved = {"seed": config.seed, "horizon": config.horizon, "population": config.es.population}
+        clash = {k: saved[k] for k, v in given.items() if saved[k] != v}
+        if clash:
+            print(f"error {checkpoint}: the run was started with other settings {clash}; resume without them",
+                  file=sys.stderr)
+            return EXIT_INVALID
+        if args.iterations is not None:
+            config = replace(config, iterations=args.iterations)
+        net = GRNN(architecture)
+    elif checkpoint.exists() and not args.resume:
+        print(f"error {checkpoint}: a run exists there; pass --resume to continue it or choose another --out",
+              file=sys.stderr)
+        return EXIT_INVALID
+    else:
+        es = RLConfig().es
+        if args.population is not None:
+            es = replace(es, population=args.population)
+        init = args.init if args.init in ("pass-through", "random") else "il"
+        config = RLConfig(es=es, init=init, **{k: v for k, v in {
+            "iterations": args.iterations, "seed": args.seed, "horizon": args.horizon}.items() if v is not None})
+        if init == "il":
+            try:
+                init_net, _ = load(args.init)
+            except WeightsError as err:
+                print(f"error {args.init}: {err}", file=sys.stderr)
+                return EXIT_INVALID
+        if init == "random":
+            torch.manual_seed(config.seed)
+        net = init_net if init_net is not None else GRNN()
+    train_set = [_scenario_or_exit(str(f)) for f in _files([args.scenarios])]
+    validation = [_scenario_or_exit(str(f)) for f in _files([args.validation])][:args.validation_count]
+    if not train_set or not validation:
+        print("error: no training or validation scenarios found", file=sys.stderr)
+        return EXIT_INVALID
+    agent = train_set[0].agent
+    evaluator = None
+    if args.backend == "ray":
+        from model.rl_ray import RayEvaluator
+
+        evaluator = RayEvaluator(net, train_set, config, workers=args.workers)
+
+    bar = tqdm(total=config.iterations, initial=state.es.iteration if state else 0, desc="ES", unit="it",
+               dynamic_ncols=True)
+    status = {"val": ""}
+
+    def on_phase(t: int, text: str) -> None:
+        bar.set_postfix_str(f"it {t} {text}")
+
+    def on_iteration(st, r: dict) -> None:
+        bar.update(1)
+        if st.validation and st.validation[-1]["iteration"] >= r["iteration"]:
+            v = st.validation[-1]
+            status["val"] = f"val R_0 {v['R0']:.3f} R_∞ {v['Rinf']:.3f}"
+            bar.write(f"it {v['iteration']:>5}  validation R_0 {v['R0']:.3f}  R_∞ {v['Rinf']:.3f}  "
+                      f"stuck {v['stuck']:.1f}  collisions {v['collisions']}")
+        bar.set_postfix_str(f"reward {r['reward_mean']:.3f} (max {r['reward_max']:.3f})  {status['val']}  "
+                            f"α {r['alpha']:.2f}  η {r['lr']:.0e}")
+
+    hooks = Hooks(on_iteration=[*output_hooks(out, config, net, args.scenarios, agent.radius, agent.v_max),
+                                on_iteration], on_phase=on_phase)
+    try:
+        state = train(net, train_set, validation, config, state=state, evaluator=evaluator, hooks=hooks)
+    except KeyboardInterrupt:
+        bar.close()
+        print(f"interrupted; {out} holds the last checkpoint (every {config.checkpoint_every} iterations), "
+              "continue with --resume", file=sys.stderr)
+        return 130
+    finally:
+        if evaluator is not None and hasattr(evaluator, "close"):
+            evaluator.close()
+    bar.close()
+    if state.validation:
+        last = state.validation[-1]
+        print(f"{state.es.iteration} iterations; validation R_0 {last['R0']:.3f}, R_∞ {last['Rinf']:.3f}; "
+              f"weights, history.json and rl_convergence.png in {out}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="traffic-rules", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -438,6 +539,26 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, help="seed of the run (default 0)")
     p.add_argument("--threads", type=_positive, default=1, help="torch CPU threads (default 1)")
     p.set_defaults(run=cmd_train_il)
+
+    p = sub.add_parser("train-rl", help="reinforcement learning (evolution strategies) of the GRNN, no expert")
+    p.add_argument("--out", required=True, help="run directory: weights, checkpoint, history, plot")
+    p.add_argument("--scenarios", default="scenarios/rl_train", help="training scenario folder")
+    p.add_argument("--validation", default="scenarios/il_train",
+                   help="held-out validation folder (apart from the training and the test set)")
+    p.add_argument("--validation-count", type=_positive, default=4, help="first N validation scenarios")
+    p.add_argument("--iterations", type=_positive, help="ES iterations (default 3000; may be raised on --resume)")
+    p.add_argument("--resume", action="store_true", help="continue the run in --out from its checkpoint")
+    p.add_argument("--population", type=_positive, help="perturbations per iteration, even (default 20)")
+    p.add_argument("--init", default="pass-through",
+                   help="'pass-through' (RFU fitted to return v̄, default), 'random', or a model directory "
+                        "(an IL-initialised variant, labelled rl-es-from-il)")
+    p.add_argument("--horizon", type=_positive, help="steps per rollout (default: the scenario's)")
+    p.add_argument("--backend", choices=["inprocess", "ray"], default="inprocess",
+                   help="where the population is simulated (ray: pip install 'traffic-rules[ray]')")
+    p.add_argument("--workers", type=_positive, default=2, help="Ray workers (--backend ray)")
+    p.add_argument("--seed", type=int, help="seed of the run (default 0)")
+    p.add_argument("--threads", type=_positive, default=1, help="torch CPU threads (default 1)")
+    p.set_defaults(run=cmd_train_rl)
 
     p = sub.add_parser("serve", help="run the HTTP service (maps, velocities, simulations, models, jobs)")
     p.add_argument("--host", default="127.0.0.1")

@@ -89,7 +89,7 @@ def _run(state, cfg, star, iterations):
     return state
 
 
-@pytest.mark.parametrize("optimizer, lr", [("sgd", 0.05), ("adam", 0.05)])
+@pytest.mark.parametrize("optimizer, lr", [("sgd", 0.005), ("adam", 0.05)])
 def test_es_ascends_a_toy_quadratic(optimizer, lr):
     star = torch.randn(20, generator=torch.Generator().manual_seed(1))
     cfg = ESConfig(sigma=0.1, lr=lr, lr_switch=10**9, optimizer=optimizer)
@@ -113,7 +113,7 @@ def test_lr_and_alpha_schedules_switch_at_the_configured_iterations():
     for _ in range(5):
         eps, _ = ask(state, cfg)
         nxt = tell(state, cfg, eps, torch.arange(10.0))
-        g = (wierstra_utilities(torch.arange(10.0)).float() @ eps) / (10 * cfg.sigma)
+        g = (wierstra_utilities(torch.arange(10.0)).float() @ eps) / cfg.sigma  # the paper: no 1/B
         steps.append(((nxt.theta - state.theta).norm() / g.norm()).item())
         alphas.append(nxt.alpha)
         state = nxt

@@ -6,6 +6,7 @@ COPY pyproject.toml README.md ./
 COPY sim sim
 COPY model model
 COPY server server
+COPY web_assets web_assets
 COPY scenarios scenarios
 COPY models models
 RUN pip install --no-cache-dir --index-url https://download.pytorch.org/whl/cpu torch==2.13.0 \

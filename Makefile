@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: run test serve install clean
+.PHONY: run test serve install browser clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -12,6 +12,16 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 install: $(STAMP)
+
+# The editor's browser tests (tests/web) drive Debian's chromium: `playwright install` cannot
+# download browsers here. A no-op when /usr/bin/chromium exists or there is no apt-get.
+CHROMIUM := /usr/bin/chromium
+APT_INSTALL := env DEBIAN_FRONTEND=noninteractive apt-get install -y --no-install-recommends chromium
+browser:
+	@if [ ! -x $(CHROMIUM) ] && command -v apt-get >/dev/null; then \
+	  sudo=$$([ "$$(id -u)" = 0 ] || echo sudo); \
+	  $$sudo $(APT_INSTALL) || { $$sudo apt-get update && $$sudo $(APT_INSTALL); }; \
+	fi
 
 run: $(STAMP)
 	$(BIN)/traffic-rules validate --summary scenarios/il_train scenarios/rl_train scenarios/test
@@ -22,7 +32,7 @@ run: $(STAMP)
 serve: $(STAMP)
 	$(BIN)/traffic-rules serve
 
-test: $(STAMP)
+test: $(STAMP) browser
 	$(BIN)/python -m pytest -q
 
 clean:

@@ -33,7 +33,7 @@ import math
 import os
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass, field, fields, replace
+from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Protocol
 
@@ -41,7 +41,7 @@ import numpy as np
 import torch
 
 from model.dataset import CHECKPOINT_DIR, atomic_write, read_checkpoint, write_checkpoint
-from model.es import ESConfig, ESState, alpha_at, ask, from_state_dict, init_state, lr_at, state_dict, tell
+from model.es import ESConfig, ESState, ask, from_state_dict, init_state, lr_at, state_dict, tell
 from model.grnn import GRNN, GRNNConfig, fill_parameters, parameter_vector
 from model.policy import LearnedPolicy
 from model.weights import ModelMeta, save

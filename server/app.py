@@ -22,6 +22,7 @@ from server.routes import api_router
 from server.services import MapService, ModelRegistry
 from server.settings import Settings, get_settings
 from server.store import Store
+from server.web import add_editor
 
 _QUEUE_PER_WORKER = 4  # simulations that may wait per pool worker before the service answers 503
 
@@ -122,4 +123,5 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         return JSONResponse(err.body(), status_code=err.status)
 
     app.include_router(api_router)
+    add_editor(app, settings.web_assets_dir)
     return app

@@ -1,22 +1,19 @@
 """ES training loop (model.rl): the reward, the warm start, one iteration, resume, the Ray backend."""
 
 import json
-import math
 
 import numpy as np
 import pytest
 import torch
 
-from model.es import ESConfig, ask
-from model.grnn import GRNN, GRNNConfig, fill_parameters, parameter_vector
+from model.es import ESConfig
+from model.grnn import GRNN, GRNNConfig, parameter_vector
 from model.policy import LearnedPolicy
 from model.rl import (
     WORST, InProcessEvaluator, RLConfig, job_for, load_checkpoint, output_hooks, pass_through_fit,
     population_fitness, reward, run_iteration, train, initial_state, Hooks,
 )
-from sim.episode import rollout
 from sim.rules import BaselinePolicy
-from sim.world import World
 
 TINY = RLConfig(iterations=3, es=ESConfig(population=4, alpha_step=0.5, alpha_every=1), horizon=80,
                 validate_every=2, validation_runs=1, checkpoint_every=1, warm_steps=0, seed=7)

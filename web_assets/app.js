@@ -1,0 +1,485 @@
+// The map editor and playback page (DESIGN §11): draw a scenario on the block grid, upload it,
+// see the learned rule as arrows per block, simulate it server-side and play the trajectory.
+//
+// One mutable `state`; every handler changes it, then re-renders the panels and calls draw()
+// (canvas.js), which paints all of it.
+
+import {GROUP_COLOURS, HEADING_COLOURS, HEADING_NAMES, PAD, agentsAt, centre, corner, draw, fitView as fit,
+        fromEvent, mount, rect} from "./canvas.js";
+import {dumps, emptyScenario, fromFileData, locate, toFileData} from "./scenario.js";
+
+const STEPS_PER_SECOND = 20;    // playback at 1× speed
+const TOKEN_KEY = "traffic-rules.token";
+const DRAFT_KEY = "traffic-rules.draft";
+
+const $ = (id) => document.getElementById(id);
+const canvas = $("map-canvas");
+
+const state = {
+  scenario: loadDraft(),
+  tool: "obstacle",
+  drag: null,            // {from: [x, y], to: [x, y], raw: [x, y]} corners while drawing an obstacle
+  pendingStart: null,    // [x, y] of a group whose goal is not placed yet
+  mapId: null,           // the uploaded copy of this scenario, null once edited
+  mapInfo: null,
+  rules: null,           // GET /maps/{id}/rules of mapId
+  sim: null,             // POST /maps/{id}/simulations of mapId
+  run: 0,
+  frame: 0,
+  playing: false,
+  errors: [],            // [{loc, msg}] of the last request
+  showRules: true,
+  heading: "all",        // "all" or a heading index 0..3 (E, N, W, S) as a string
+  arrowsDrawn: 0,
+  view: {cell: 40},
+};
+mount(state, {canvas, overlay: $("overlay"), panel: $("canvas-wrap")});
+
+function fitView() {
+  const main = document.querySelector("main");
+  const availW = Math.max(240, main.clientWidth - $("sidebar").offsetWidth - 2 * 16 - 4);
+  const availH = Math.max(300, window.innerHeight - $("canvas-wrap").getBoundingClientRect().top - 230);
+  fit(availW, availH);
+}
+
+// Read-only test hook: what the canvas shows, without reading pixels.
+window.editorState = () => structuredClone({
+  frame: state.frame, frames: state.sim ? state.sim.steps + 1 : 0, playing: state.playing,
+  obstacles: state.scenario.obstacles.length, groups: state.scenario.groups.length,
+  pendingStart: state.pendingStart, arrows: state.arrowsDrawn, errors: state.errors, mapId: state.mapId,
+  agentsDrawn: agentsAt(state.frame).length, tool: state.tool,
+  view: {cell: state.view.cell, pad: PAD, width: state.scenario.width, height: state.scenario.height},
+  scenario: toFileData(state.scenario),
+});
+
+// Side panels --------------------------------------------------------------------------------
+
+function setStatus(text, kind = "") {
+  const el = $("status");
+  el.textContent = text;
+  el.className = kind;
+}
+
+const fmtPoint = ([x, y]) => `(${x}, ${y})`;
+
+function renderGroups() {
+  const list = $("group-list");
+  list.replaceChildren();
+  state.scenario.groups.forEach((g, k) => {
+    const li = document.createElement("li");
+    li.dataset.testid = "group-item";
+    const bad = state.errors.some((e) => locate(e.loc)?.kind === "group" && locate(e.loc).index === k);
+    li.classList.toggle("bad", bad);
+    const swatch = document.createElement("span");
+    swatch.className = "swatch";
+    swatch.style.background = GROUP_COLOURS[k % GROUP_COLOURS.length];
+    swatch.textContent = String(k + 1);
+    const text = document.createElement("span");
+    text.className = "route";
+    text.textContent = `${fmtPoint(g.start)} → ${fmtPoint(g.goal)}`;
+    const count = document.createElement("input");
+    Object.assign(count, {type: "number", min: 1, placeholder: "∞", title: "agents this group spawns (empty: unlimited)"});
+    count.value = g.count ?? "";
+    count.addEventListener("change", () => {
+      const n = parseInt(count.value, 10);
+      if (n >= 1) g.count = n; else delete g.count;
+      edited();
+    });
+    const del = document.createElement("button");
+    Object.assign(del, {className: "icon", textContent: "×", title: `delete group ${k + 1}`});
+    del.dataset.testid = "delete-group";
+    del.addEventListener("click", () => { state.scenario.groups.splice(k, 1); edited(); });
+    li.append(swatch, text, count, del);
+    list.append(li);
+  });
+  $("group-count").textContent = String(state.scenario.groups.length);
+}
+
+function renderErrors() {
+  const list = $("error-list");
+  list.replaceChildren();
+  for (const e of state.errors) {
+    const li = document.createElement("li");
+    li.dataset.testid = "error-item";
+    const code = document.createElement("code");
+    code.textContent = e.loc || "request";
+    li.append(code, ` ${e.msg}`);
+    list.append(li);
+  }
+}
+
+function renderPlayer() {
+  const sim = state.sim;
+  $("play").disabled = !sim;
+  $("timeline").disabled = !sim;
+  $("play").textContent = state.playing ? "❚❚ Pause" : "▶ Play";
+  $("timeline").max = sim ? String(sim.steps) : "0";
+  $("timeline").value = String(state.frame);
+  $("step-counter").textContent = sim ? `step ${state.frame} / ${sim.steps}` : "step – / –";
+  $("run-choice").hidden = !sim || sim.seeds.length < 2;
+  const table = $("metrics");
+  table.replaceChildren();
+  if (!sim) return;
+  const caption = table.createCaption();
+  caption.textContent = `${sim.policy} · seed ${sim.seeds[state.run]} · ${sim.wall_s.toFixed(2)} s on the server`;
+  const row = (cells, tag) => {
+    const tr = document.createElement("tr");
+    for (const c of cells) { const td = document.createElement(tag); td.textContent = c; tr.append(td); }
+    table.append(tr);
+  };
+  const m = sim.metrics[state.run];
+  const fmt = (v) => v === null ? "–" : Number.isInteger(v) ? String(v) : v.toPrecision(3);
+  row(Object.keys(m), "th");
+  row(Object.values(m).map(fmt), "td");
+}
+
+function renderAll() {
+  renderGroups();
+  renderErrors();
+  renderPlayer();
+  draw();
+}
+
+// Editing ----------------------------------------------------------------------------------
+
+function saveDraft() {
+  try { localStorage.setItem(DRAFT_KEY, JSON.stringify(toFileData(state.scenario))); } catch { /* private mode */ }
+}
+
+function loadDraft() {
+  try {
+    const text = localStorage.getItem(DRAFT_KEY);
+    if (text) return fromFileData(JSON.parse(text)).scenario;
+  } catch { /* an unreadable draft is dropped */ }
+  return emptyScenario();
+}
+
+// Any edit makes the uploaded copy, its rule and its simulation stale, and the errors too
+// (their indices name shapes that may have moved).
+function edited() {
+  pause();
+  Object.assign(state, {mapId: null, mapInfo: null, rules: null, sim: null, frame: 0, run: 0, errors: []});
+  $("map-info").textContent = "edited since the last upload";
+  saveDraft();
+  renderAll();
+}
+
+function syncInputs() {
+  const s = state.scenario;
+  $("map-name").value = s.name;
+  $("map-width").value = s.width;
+  $("map-height").value = s.height;
+  $("max-agents").value = s.max_agents;
+  $("horizon").value = s.horizon;
+  $("agent-radius").value = s.agent.radius;
+  $("agent-vmax").value = s.agent.v_max;
+}
+
+function bindNumber(id, apply) {
+  $(id).addEventListener("change", (event) => {
+    const v = Number(event.target.value);
+    if (event.target.value !== "" && Number.isFinite(v)) apply(v);
+    syncInputs();
+    fitView();
+    edited();
+  });
+}
+
+function deleteAt(p) {
+  const s = state.scenario;
+  for (let k = s.groups.length - 1; k >= 0; k--) {
+    const g = s.groups[k];
+    if ([g.start, g.goal].some((q) => Math.hypot(q[0] - p[0], q[1] - p[1]) < 0.45)) {
+      s.groups.splice(k, 1);
+      return true;
+    }
+  }
+  for (let k = s.obstacles.length - 1; k >= 0; k--) {
+    const [x0, y0, x1, y1] = s.obstacles[k];
+    if (x0 <= p[0] && p[0] <= x1 && y0 <= p[1] && p[1] <= y1) {
+      s.obstacles.splice(k, 1);
+      return true;
+    }
+  }
+  return false;
+}
+
+canvas.addEventListener("contextmenu", (event) => event.preventDefault());
+
+canvas.addEventListener("mousedown", (event) => {
+  const p = fromEvent(event);
+  if (event.button === 2 || state.tool === "erase") {
+    state.pendingStart = null;
+    if (deleteAt(p)) edited(); else draw();
+    return;
+  }
+  if (event.button !== 0) return;
+  if (state.tool === "obstacle") {
+    state.drag = {from: corner(p), to: corner(p), raw: p};
+  } else if (state.tool === "group") {
+    if (!state.pendingStart) {
+      state.pendingStart = centre(p);
+      draw();
+    } else {
+      state.scenario.groups.push({start: state.pendingStart, goal: centre(p)});
+      state.pendingStart = null;
+      edited();
+    }
+  }
+});
+
+canvas.addEventListener("mousemove", (event) => {
+  const p = fromEvent(event);
+  const {width, height} = state.scenario;
+  const inside = p[0] >= 0 && p[0] <= width && p[1] >= 0 && p[1] <= height;
+  $("cursor").textContent = inside ? `x ${p[0].toFixed(2)}, y ${p[1].toFixed(2)} · block (${Math.min(Math.floor(p[0]), width - 1)}, ${Math.min(Math.floor(p[1]), height - 1)})` : "";
+});
+
+canvas.addEventListener("mouseleave", () => { $("cursor").textContent = ""; });
+
+window.addEventListener("mousemove", (event) => {
+  if (!state.drag) return;
+  state.drag.to = corner(fromEvent(event));
+  draw();
+});
+
+window.addEventListener("mouseup", () => {
+  const drag = state.drag;
+  if (!drag) return;
+  state.drag = null;
+  let [x0, y0, x1, y1] = rect(drag.from, drag.to);
+  if (x0 === x1 || y0 === y1) {
+    const moved = drag.from[0] !== drag.to[0] || drag.from[1] !== drag.to[1];
+    if (moved) { draw(); return; }  // a line, not a rectangle
+    [x0, y0] = centre(drag.raw).map((v) => v - 0.5);  // a click fills the block under it
+    [x1, y1] = [x0 + 1, y0 + 1];
+  }
+  state.scenario.obstacles.push([x0, y0, x1, y1]);
+  edited();
+});
+
+const HINTS = {
+  obstacle: "Drag to draw an obstacle (a click fills one block). Right-click deletes.",
+  group: "Click a start, then a goal (snapped to block centres). Esc cancels.",
+  erase: "Click an obstacle, start or goal to delete it.",
+};
+
+for (const radio of document.querySelectorAll("input[name=tool]")) {
+  radio.addEventListener("change", () => {
+    state.tool = radio.value;
+    state.pendingStart = null;
+    canvas.dataset.tool = radio.value;
+    $("tool-hint").textContent = HINTS[radio.value];
+    draw();
+  });
+}
+
+$("map-name").addEventListener("change", (e) => { state.scenario.name = e.target.value; edited(); });
+bindNumber("map-width", (v) => { state.scenario.width = Math.round(v); });
+bindNumber("map-height", (v) => { state.scenario.height = Math.round(v); });
+bindNumber("max-agents", (v) => { state.scenario.max_agents = Math.round(v); });
+bindNumber("horizon", (v) => { state.scenario.horizon = Math.round(v); });
+bindNumber("agent-radius", (v) => { state.scenario.agent.radius = v; });
+bindNumber("agent-vmax", (v) => { state.scenario.agent.v_max = v; });
+$("clear").addEventListener("click", () => {
+  Object.assign(state.scenario, {obstacles: [], groups: []});
+  state.pendingStart = null;
+  edited();
+});
+
+// Files --------------------------------------------------------------------------------------
+
+$("save-json").addEventListener("click", () => {
+  const blob = new Blob([dumps(state.scenario)], {type: "application/json"});
+  const a = document.createElement("a");
+  a.href = URL.createObjectURL(blob);
+  a.download = `${state.scenario.name.replace(/[^\w.-]+/g, "_") || "scenario"}.json`;
+  a.click();
+  setTimeout(() => URL.revokeObjectURL(a.href), 1000);
+});
+
+$("load-json").addEventListener("change", async (event) => {
+  const file = event.target.files[0];
+  event.target.value = "";
+  if (!file) return;
+  try {
+    const {scenario, ignored} = fromFileData(JSON.parse(await file.text()));
+    state.scenario = scenario;
+    state.pendingStart = null;
+    syncInputs();
+    fitView();
+    edited();
+    setStatus(`loaded ${file.name}` + (ignored.length ? `; ignored unknown fields: ${ignored.join(", ")}` : ""), "ok");
+  } catch (err) {
+    setStatus(`cannot load ${file.name}: ${err.message}`, "error");
+  }
+});
+
+// Server -------------------------------------------------------------------------------------
+
+function token() {
+  const value = $("token").value.trim();
+  try { localStorage.setItem(TOKEN_KEY, value); } catch { /* private mode */ }
+  return value;
+}
+
+async function request(method, path, body, admin = false) {
+  const headers = body ? {"Content-Type": "application/json"} : {};
+  if (admin && token()) headers.Authorization = `Bearer ${token()}`;
+  const r = await fetch(path, {method, headers, body: body ? JSON.stringify(body) : undefined});
+  const data = await r.json().catch(() => ({detail: `${r.status} ${r.statusText}`}));
+  return {ok: r.ok, status: r.status, data};
+}
+
+// Every 4xx body is {"detail": message} or {"detail": [{loc, msg}, ...]} (server/errors.py).
+function failed({status, data}, what) {
+  const detail = data.detail;
+  if (Array.isArray(detail)) {
+    state.errors = detail.map((d) => ({loc: String(d.loc ?? ""), msg: String(d.msg ?? "")}));
+  } else {
+    const loc = status === 401 || status === 403 ? "token" : "";
+    state.errors = [{loc, msg: String(detail ?? status)}];
+  }
+  $("token").classList.toggle("invalid", status === 401 || status === 403);
+  setStatus(`${what} failed (${status}): ${state.errors.length} problem${state.errors.length > 1 ? "s" : ""}`, "error");
+  renderAll();
+}
+
+async function upload() {
+  const body = {map: toFileData(state.scenario)};
+  if ($("rule-model").value) body.model = $("rule-model").value;
+  setStatus("uploading…");
+  const r = await request("POST", "maps", body, true);
+  if (!r.ok) {
+    $("map-info").textContent = "not uploaded: the server refused it";
+    failed(r, "upload");
+    return false;
+  }
+  $("token").classList.remove("invalid");
+  const m = r.data;
+  Object.assign(state, {mapId: m.id, mapInfo: m, errors: []});
+  $("map-info").textContent = `map ${m.id} · ${m.blocks} free blocks · ${m.rule} rule` +
+    (m.model ? ` of model ${m.model}` : " (no model registered: arrows show v̄)");
+  $("map-info").title = m.model ? `hidden states computed in ${m.hidden_state_ms.toFixed(1)} ms` : "";
+  const rules = await request("GET", `maps/${m.id}/rules`);
+  if (!rules.ok) { failed(rules, "rules"); return false; }
+  state.rules = rules.data;
+  setStatus(`uploaded ${m.name}: ${m.kind} ${m.id}`, "ok");
+  renderAll();
+  return true;
+}
+
+async function simulate() {
+  if (!state.mapId && !(await upload())) return;
+  const body = {policy: $("policy").value, runs: Number($("sim-runs").value) || 1,
+                seed: Number($("sim-seed").value) || 0, steps: Number($("sim-steps").value) || undefined};
+  setStatus(`simulating ${body.steps ?? state.scenario.horizon} steps with ${body.policy}…`);
+  $("simulate").disabled = true;
+  try {
+    const r = await request("POST", `maps/${state.mapId}/simulations`, body);
+    if (!r.ok) { failed(r, "simulation"); return; }
+    pause();
+    Object.assign(state, {sim: r.data, frame: 0, run: 0, errors: []});
+    $("run").replaceChildren(...r.data.seeds.map((s, k) => new Option(`${k + 1} (seed ${s})`, String(k))));
+    setStatus(`simulated ${r.data.steps} steps with ${r.data.policy} in ${r.data.wall_s.toFixed(2)} s`, "ok");
+    renderAll();
+  } finally {
+    $("simulate").disabled = false;
+  }
+}
+
+$("upload").addEventListener("click", upload);
+$("simulate").addEventListener("click", simulate);
+
+async function loadModels() {
+  const health = await request("GET", "health").catch(() => null);
+  if (!health?.ok) { setStatus("the service does not answer", "error"); return; }
+  const models = await request("GET", "models");
+  for (const m of models.ok ? models.data : []) {
+    const label = m.name === m.id ? m.id : `${m.name} (${m.id})`;
+    $("policy").append(new Option(`learned: ${label}`, m.id));
+    $("rule-model").append(new Option(label, m.id));
+  }
+  const preferred = health.data.default_model;
+  if (preferred && [...$("policy").options].some((o) => o.value === preferred)) $("policy").value = preferred;
+  setStatus(`service ok · ${health.data.maps} maps, ${health.data.models} models stored`, "ok");
+}
+
+// Playback -----------------------------------------------------------------------------------
+
+let last = 0, carry = 0;
+
+function tick(now) {
+  if (!state.playing) return;
+  carry += ((now - last) / 1000) * STEPS_PER_SECOND * Number($("speed").value);
+  last = now;
+  const steps = Math.floor(carry);
+  if (steps > 0) {
+    carry -= steps;
+    state.frame = Math.min(state.sim.steps, state.frame + steps);
+    if (state.frame === state.sim.steps) state.playing = false;
+    renderPlayer();
+    draw();
+  }
+  if (state.playing) requestAnimationFrame(tick);
+}
+
+function play() {
+  if (!state.sim) return;
+  if (state.frame >= state.sim.steps) state.frame = 0;
+  state.playing = true;
+  last = performance.now();
+  carry = 0;
+  renderPlayer();
+  requestAnimationFrame(tick);
+}
+
+function pause() {
+  state.playing = false;
+  renderPlayer();
+}
+
+$("play").addEventListener("click", () => (state.playing ? pause() : play()));
+$("timeline").addEventListener("input", (e) => {
+  state.frame = Number(e.target.value);
+  renderPlayer();
+  draw();
+});
+$("run").addEventListener("change", (e) => { state.run = Number(e.target.value); renderPlayer(); draw(); });
+$("show-rules").addEventListener("change", (e) => { state.showRules = e.target.checked; draw(); });
+$("heading").addEventListener("change", (e) => { state.heading = e.target.value; draw(); });
+
+window.addEventListener("keydown", (event) => {
+  if (event.target.closest("input, select, textarea")) return;
+  if (event.key === "Escape") { state.pendingStart = null; state.drag = null; draw(); }
+  if (event.key === " " && state.sim) { event.preventDefault(); state.playing ? pause() : play(); }
+});
+
+window.addEventListener("resize", () => { fitView(); draw(); });
+
+// Start --------------------------------------------------------------------------------------
+
+function start() {
+  // ?token= fills the field once and is then removed from the address bar and history.
+  const params = new URLSearchParams(location.search);
+  let stored = "";
+  try { stored = localStorage.getItem(TOKEN_KEY) ?? ""; } catch { /* private mode */ }
+  $("token").value = params.get("token") ?? stored;
+  if (params.has("token")) {
+    token();
+    params.delete("token");
+    history.replaceState(null, "", location.pathname + (params.size ? `?${params}` : "") + location.hash);
+  }
+  $("heading-legend").replaceChildren(...HEADING_NAMES.map((name, h) => {
+    const span = document.createElement("span");
+    span.innerHTML = `<i style="background:${HEADING_COLOURS[h]}"></i>${name}`;
+    return span;
+  }));
+  canvas.dataset.tool = state.tool;
+  syncInputs();
+  fitView();
+  renderAll();
+  loadModels();
+}
+
+start();

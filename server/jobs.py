@@ -1,4 +1,4 @@
-"""Training jobs: each runs ``traffic-rules train-il`` in its own worker process, never in the server.
+"""Training jobs: each runs ``traffic-rules train-il`` or ``train-rl`` in its own worker process, never in the server.
 
 A job's row (state, pid, request) lives in the database and its run directory under
 ``<data>/jobs/<id>/`` holds the worker's log, checkpoint, ``history.json`` and, at the end,
@@ -11,7 +11,7 @@ next start a ``running`` job whose worker is still alive is adopted and followed
 whose worker is gone is marked ``interrupted``; ``resume`` restarts it with ``--resume`` from its
 last checkpoint. A graceful shutdown stops the workers and marks their jobs ``interrupted`` too.
 
-Run as ``python -m server.jobs OUT [train-il options]`` this module is the worker itself.
+Run as ``python -m server.jobs OUT train-il|train-rl [options]`` this module is the worker itself.
 """
 
 from __future__ import annotations
@@ -37,8 +37,10 @@ log = logging.getLogger(__name__)
 TERMINAL = ("succeeded", "failed", "cancelled", "interrupted")
 _FLAGS = {"rounds": "--rounds", "scenarios_per_round": "--scenarios-per-round", "iterations": "--iterations",
           "runs_per_scenario": "--runs-per-scenario", "horizon": "--horizon", "lr": "--lr", "seed": "--seed",
-          "validation_count": "--validation-count"}
+          "validation_count": "--validation-count", "population": "--population", "init": "--init"}
+_COMMAND = {"il": "train-il", "rl": "train-rl"}
 DEFAULT_ROUNDS = 20  # model.imitation.DaggerConfig.rounds
+DEFAULT_ITERATIONS = 3000  # model.rl.RLConfig.iterations
 _GRACE_S = 5.0
 
 
@@ -132,12 +134,14 @@ class JobManager:
 
     def submit(self, request: dict) -> dict:
         """Validate a job request and start its worker. Returns the job's row."""
-        if request["kind"] != "il":
-            raise NotImplementedYet("RL training jobs are not implemented yet; submit kind 'il'")
+        if request["kind"] not in _COMMAND:
+            raise NotImplementedYet(f"unknown job kind {request['kind']!r}")
         scenarios = self._folder("scenarios", request["scenarios"])
         validation = self._folder("validation", request["validation"])
         if "scenarios/test" in validation.as_posix():
-            raise Invalid([("validation", "the test set must stay unseen; validate on rl_train maps")])
+            raise Invalid([("validation", "the test set must stay unseen; validate on another set")])
+        if request["kind"] == "rl" and validation == scenarios:
+            raise Invalid([("validation", "must be kept apart from the training scenarios")])
         with self._lock:
             self._check_capacity()
             job_id = secrets.token_hex(6)
@@ -189,13 +193,20 @@ class JobManager:
         """The row with progress and metric history read from the run directory."""
         out = self.store.job_dir(row["id"])
         try:
-            history = json.loads((out / "history.json").read_text()).get("rounds", [])
+            record = json.loads((out / "history.json").read_text())
         except (OSError, ValueError):
-            history = []
+            record = {}
         lines = [s.strip() for s in _tail(out / "log.txt", 2000).replace("\r", "\n").split("\n") if s.strip()]
-        rounds = row["request"].get("config", {}).get("rounds") or DEFAULT_ROUNDS
-        return {**row, "model": row["model_id"], "history": _json_safe(history),
-                "progress": {"round": len(history), "rounds": rounds, "status": lines[-1] if lines else ""}}
+        status, config = lines[-1] if lines else "", row["request"].get("config", {})
+        if row["kind"] == "rl":
+            its = record.get("iterations", [])
+            progress = {"iteration": len(its), "iterations": config.get("iterations") or DEFAULT_ITERATIONS,
+                        "status": status, "last": its[-1] if its else None}
+            history = record.get("validation", [])
+        else:
+            history = record.get("rounds", [])
+            progress = {"round": len(history), "rounds": config.get("rounds") or DEFAULT_ROUNDS, "status": status}
+        return {**row, "model": row["model_id"], "history": _json_safe(history), "progress": _json_safe(progress)}
 
     # Workers ----------------------------------------------------------------------------------
 
@@ -207,8 +218,8 @@ class JobManager:
 
     def _launch(self, job_id: str, request: dict, resume: bool) -> None:
         out = self.store.job_dir(job_id)
-        args = [sys.executable, "-m", "server.jobs", str(out), "--scenarios", request["scenarios_path"],
-                "--validation", request["validation_path"]]
+        args = [sys.executable, "-m", "server.jobs", str(out), _COMMAND[request["kind"]],
+                "--scenarios", request["scenarios_path"], "--validation", request["validation_path"]]
         for key, value in request.get("config", {}).items():
             if value is not None:
                 args += [_FLAGS[key], str(value)]
@@ -277,12 +288,12 @@ class JobManager:
 
 
 def worker_main(argv: list[str]) -> int:
-    """Run ``train-il --out OUT ...`` and record its exit status in ``OUT/exit.json``."""
+    """Run ``train-il|train-rl --out OUT ...`` and record its exit status in ``OUT/exit.json``."""
     from server.cli import main
 
-    out = Path(argv[0])
+    out, command = Path(argv[0]), argv[1]
     try:
-        rc = main(["train-il", "--out", str(out), *argv[1:]])
+        rc = main([command, "--out", str(out), *argv[2:]])
     except SystemExit as err:
         rc = err.code if isinstance(err.code, int) else 1
     atomic_write(out / "exit.json", json.dumps({"rc": rc}).encode())

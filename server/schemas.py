@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
@@ -178,15 +178,42 @@ class ILConfig(BaseModel):
     validation_count: int | None = Field(None, ge=1, le=1000)
 
 
-class JobIn(BaseModel):
+class RLJobConfig(BaseModel):
+    """Overrides of the ES settings (see model.rl.RLConfig); omitted ones keep their defaults."""
+
+    model_config = _IN
+    iterations: int | None = Field(None, ge=1, le=1_000_000)
+    population: int | None = Field(None, ge=2, le=1000, multiple_of=2, description="mirrored pairs: even")
+    horizon: int | None = Field(None, ge=1, le=100_000)
+    seed: int | None = Field(None, ge=0, le=2**31 - 1)
+    validation_count: int | None = Field(None, ge=1, le=1000)
+    init: Literal["pass-through", "random"] | None = Field(None, description="warm start; never the expert")
+
+
+class ILJobIn(BaseModel):
     model_config = ConfigDict(extra="forbid", json_schema_extra={"examples": [{
         "kind": "il", "config": {"rounds": 2, "scenarios_per_round": 4, "iterations": 200},
         "scenarios": "scenarios/il_train", "validation": "scenarios/rl_train"}]})
 
-    kind: Literal["il", "rl"]
+    kind: Literal["il"]
     config: ILConfig = ILConfig()
     scenarios: str = Field("scenarios/il_train", max_length=500, description="scenario folder below the scenarios root")
     validation: str = Field("scenarios/rl_train", max_length=500, description="validation folder below the scenarios root")
+
+
+class RLJobIn(BaseModel):
+    model_config = ConfigDict(extra="forbid", json_schema_extra={"examples": [{
+        "kind": "rl", "config": {"iterations": 100}, "scenarios": "scenarios/rl_train",
+        "validation": "scenarios/il_train"}]})
+
+    kind: Literal["rl"]
+    config: RLJobConfig = RLJobConfig()
+    scenarios: str = Field("scenarios/rl_train", max_length=500, description="scenario folder below the scenarios root")
+    validation: str = Field("scenarios/il_train", max_length=500,
+                            description="validation folder below the scenarios root, apart from the training set")
+
+
+JobIn = Annotated[ILJobIn | RLJobIn, Field(discriminator="kind")]
 
 
 JobState = Literal["running", "succeeded", "failed", "cancelled", "interrupted"]
@@ -198,8 +225,10 @@ class JobOut(BaseModel):
     state: JobState
     pid: int | None = Field(description="the worker's process id (the latest one, for a resumed job)")
     request: dict[str, Any]
-    progress: dict[str, Any] = Field(description="{'round': completed rounds, 'rounds': planned rounds, 'status': last log line}")
-    history: list[dict[str, Any]] = Field(description="one report per completed DAgger round (from history.json)")
+    progress: dict[str, Any] = Field(description="IL: {'round', 'rounds', 'status': last log line}; "
+                                                 "RL: {'iteration', 'iterations', 'status', 'last': its report}")
+    history: list[dict[str, Any]] = Field(description="IL: one report per completed DAgger round; RL: one validation "
+                                                      "score per validate_every iterations (from history.json)")
     model: str | None = Field(description="the registered model once the job has succeeded")
     error: str | None
     created: float

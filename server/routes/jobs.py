@@ -22,7 +22,7 @@ def job_out(services: Services, row: dict) -> JobOut:
 @router.post("", status_code=202, dependencies=[Depends(require_admin)],
              responses={**_ADMIN, 422: {"model": ErrorOut}, 501: {"model": ErrorOut}})
 def submit_job(body: JobIn, services: Services = Depends(get_services)) -> JobOut:
-    """Start an IL (DAgger) run in a worker process; ``kind: "rl"`` is not implemented yet (501)."""
+    """Start an IL (DAgger, ``kind: "il"``) or RL (evolution strategies, ``kind: "rl"``) run in a worker process."""
     return job_out(services, services.jobs.submit(body.model_dump()))
 
 

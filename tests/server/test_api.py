@@ -330,6 +330,20 @@ def test_job_runs_to_a_registered_model(client, tmp_path):
     assert client.delete(f"/jobs/{job['id']}", headers=ADMIN).status_code == 409
 
 
+def test_rl_job_runs_to_a_registered_model(client, tmp_path):
+    train, val = _scenario_dirs(tmp_path)
+    body = {"kind": "rl", "config": {"iterations": 2, "population": 2, "horizon": 80, "validation_count": 1,
+                                     "init": "random"}, "scenarios": train, "validation": val}
+    r = client.post("/jobs", json=body, headers=ADMIN)
+    assert r.status_code == 202, r.text
+    done = _wait(client, r.json()["id"], ("succeeded", "failed"), timeout=120)
+    assert done["state"] == "succeeded", done["error"]
+    assert done["progress"]["iteration"] == 2 and done["progress"]["last"]["iteration"] == 1
+    assert [v["iteration"] for v in done["history"]] == [0, 2]
+    model = client.get(f"/models/{done['model']}").json()
+    assert model["meta"]["training"]["method"] == "rl-es"
+
+
 def test_job_cancel_and_resume(client, tmp_path):
     train, val = _scenario_dirs(tmp_path)
     body = {"kind": "il", "config": {"rounds": 500, **TINY_IL}, "scenarios": train, "validation": val}
@@ -371,8 +385,14 @@ def test_graceful_shutdown_leaves_jobs_interrupted_and_resumable(tmp_path):
 
 def test_job_requests_are_validated(client, tmp_path):
     train, val = _scenario_dirs(tmp_path)
-    assert client.post("/jobs", json={"kind": "rl", "scenarios": train, "validation": val},
-                       headers=ADMIN).status_code == 501
+    r = client.post("/jobs", json={"kind": "rl", "scenarios": train, "validation": train}, headers=ADMIN)
+    assert r.status_code == 422 and r.json()["detail"][0]["loc"] == "validation"
+    r = client.post("/jobs", json={"kind": "rl", "config": {"population": 3}, "scenarios": train, "validation": val},
+                    headers=ADMIN)
+    assert r.status_code == 422 and "population" in r.json()["detail"][0]["loc"]
+    r = client.post("/jobs", json={"kind": "rl", "config": {"rounds": 3}, "scenarios": train, "validation": val},
+                    headers=ADMIN)
+    assert r.status_code == 422  # an IL setting is not an RL one
     r = client.post("/jobs", json={"kind": "il", "scenarios": "../../etc", "validation": val}, headers=ADMIN)
     assert r.status_code == 422 and r.json()["detail"][0]["loc"] == "scenarios"
     r = client.post("/jobs", json={"kind": "il", "scenarios": "nowhere", "validation": val}, headers=ADMIN)

@@ -373,6 +373,70 @@ def cmd_serve(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_view(args: argparse.Namespace) -> int:
+    from server.viewer import scenario_files, serve
+
+    scenarios = scenario_files([Path("scenarios/test"), Path("scenarios/examples")])
+    start = next(iter(scenarios), None)
+    if args.scenario:
+        spec = _scenario_or_exit(args.scenario)
+        start = next((k for k, p in scenarios.items() if p.resolve() == Path(args.scenario).resolve()), args.scenario)
+        scenarios[start] = spec
+    # Policies: the two rules, every shipped model, the one asked for, the service's.
+    policies = dict(_policy_factory(p) for p in ("baseline", "expert"))
+    shipped = {d.parent.resolve(): d.parent.name for d in sorted(Path("models").glob("*/model.json"))}
+    for directory, label in shipped.items():
+        try:
+            policies[label] = _policy_factory(f"{label}={directory}")[1]
+        except argparse.ArgumentTypeError as err:
+            print(f"warning: {err}; not offered", file=sys.stderr)
+    policy = None
+    if args.policy:
+        name, factory = _policy_factory(args.policy)
+        target = args.policy.partition("=")[2] or args.policy
+        policy = name if name in policies else shipped.get(Path(target).resolve(), name)
+        policies.setdefault(policy, factory)
+    if args.service:
+        from server.client import ServiceClient, ServiceError, ServicePolicy, map_key, service_policies
+
+        client = ServiceClient(args.service)
+        try:
+            row = client.map(args.map) if args.map else None
+            known = {(map_key(row["map"]), row["model"]): row["id"]} if row and row["model"] else {}
+            policies.update(service_policies(client, known))
+        except ServiceError as err:
+            print(f"error: {err}", file=sys.stderr)
+            return EXIT_INVALID
+        if row is not None:
+            if row["kind"] != "scenario":
+                print(f"error {args.service}: map {args.map} has no agent groups; upload a scenario to view it",
+                      file=sys.stderr)
+                return EXIT_INVALID
+            from sim.maps import parse
+
+            start = f"service/{row['name']} ({row['id']})"
+            scenarios[start] = parse(row["map"])
+            label = f"service map {row['id']}"
+
+            def on_service_map(world, key=map_key(row["map"]), map_id=row["id"]):
+                if map_key(world.spec.to_dict()) != key:
+                    raise ValueError(f"{label} answers only on its own map (scenario {start!r})")
+                return ServicePolicy(world, client, map_id, name=label)
+
+            policies[label] = on_service_map
+            policy = policy or label
+    elif args.map:
+        print("error: --map needs --service URL", file=sys.stderr)
+        return EXIT_INVALID
+    if start is None:
+        print("error: no scenario given and none found under scenarios/", file=sys.stderr)
+        return EXIT_INVALID
+    overrides = {k: v for k, v in {"max_agents": args.max_agents, "horizon": args.horizon}.items() if v}
+    serve(scenarios, policies, scenario=start, policy=policy or "baseline", host=args.host, port=args.port,
+          seed=args.seed, overrides=overrides, play=not args.paused)
+    return 0
+
+
 def cmd_train_rl(args: argparse.Namespace) -> int:
     import torch
     from tqdm import tqdm
@@ -394,10 +458,10 @@ def cmd_train_rl(args: argparse.Namespace) -> int:
     state, init_net = None, None
     if args.resume and (checkpoint / "latest.json").exists():
         state, config, architecture = load_checkpoint(checkpoint)
-        given = {k: v for k, v in {"seed": args.seed, "horizon": args.horizon}.items() if v is not None}
-        if args.population is not None:
-            given["population"] = args.population
-        saved = {"seed": config.seed, "horizon": config.horizon, "population": config.es.population}
+        given = {k: v for k, v in {"seed": args.seed, "horizon": args.horizon, "population": args.population,
+                                   "lr": args.lr}.items() if v is not None}
+        saved = {"seed": config.seed, "horizon": config.horizon, "population": config.es.population,
+                 "lr": config.es.lr}
         clash = {k: saved[k] for k, v in given.items() if saved[k] != v}
         if clash:
             print(f"error {checkpoint}: the run was started with other settings {clash}; resume without them",
@@ -414,6 +478,8 @@ def cmd_train_rl(args: argparse.Namespace) -> int:
         es = RLConfig().es
         if args.population is not None:
             es = replace(es, population=args.population)
+        if args.lr is not None:
+            es = replace(es, lr=args.lr, lr_after=min(args.lr, es.lr_after))
         init = args.init if args.init in ("pass-through", "random") else "il"
         config = RLConfig(es=es, init=init, **{k: v for k, v in {
             "iterations": args.iterations, "seed": args.seed, "horizon": args.horizon}.items() if v is not None})
@@ -549,6 +615,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--iterations", type=_positive, help="ES iterations (default 3000; may be raised on --resume)")
     p.add_argument("--resume", action="store_true", help="continue the run in --out from its checkpoint")
     p.add_argument("--population", type=_positive, help="perturbations per iteration, even (default 20)")
+    p.add_argument("--lr", type=float, help="ES step size η before iteration 5000 (default: the paper's 2e-4)")
     p.add_argument("--init", default="pass-through",
                    help="'pass-through' (RFU fitted to return v̄, default), 'random', or a model directory "
                         "(an IL-initialised variant, labelled rl-es-from-il)")
@@ -567,6 +634,20 @@ def build_parser() -> argparse.ArgumentParser:
                                       "else ~/.local/share/traffic-rules)")
     p.add_argument("--log-level", default="info", choices=["critical", "error", "warning", "info", "debug"])
     p.set_defaults(run=cmd_serve)
+
+    p = sub.add_parser("view", help="live viewer in the browser (viser): a scenario stepped with a policy")
+    p.add_argument("scenario", nargs="?", help="scenario file (default: the first of scenarios/test)")
+    p.add_argument("--policy", help="baseline | expert | a model directory; NAME=TARGET names it (default baseline)")
+    p.add_argument("--host", default="127.0.0.1")
+    p.add_argument("--port", type=int, default=8080)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--max-agents", type=_positive, help="override the scenario's max_agents (e.g. 240)")
+    p.add_argument("--horizon", type=_positive, help="override the scenario's horizon")
+    p.add_argument("--service", metavar="URL", help="a running service: its models join the policy dropdown "
+                                                    "(using one uploads the map: needs TRAFFIC_RULES_API_TOKEN)")
+    p.add_argument("--map", metavar="ID", help="with --service: view a scenario stored there, answered by its rule")
+    p.add_argument("--paused", action="store_true", help="start paused")
+    p.set_defaults(run=cmd_view)
     return parser
 
 

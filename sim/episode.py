@@ -3,8 +3,10 @@
 One call runs ``E`` environments of the same scenario as one batched simulation; environment
 ``e`` draws all its randomness (spawn jitter and the order in which groups try to spawn) from
 ``seeds[e]`` alone, so a run is reproducible bit for bit and does not depend on what else is in
-the batch. :func:`rollout` is the one loop that evaluation, imitation learning and evolution
-strategies share; per-step observers are hooks, not code inside the loop.
+the batch. :class:`Episode` holds the one copy of the spawn / step / arrive / stuck logic and
+advances a step at a time (the viewer steps it live); :func:`rollout` runs it to the horizon and
+is the one loop that evaluation, imitation learning and evolution strategies share. Per-step
+observers are hooks, not code inside the loop.
 """
 
 from __future__ import annotations
@@ -57,6 +59,7 @@ class EpisodeResult:
     metrics: list[EpisodeMetrics]
     trajectory: Trajectory | None = None
     agent_f: list[np.ndarray] = field(default_factory=list)  # per env: F of the eligible agents
+    born_f: list[np.ndarray] = field(default_factory=list)  # per env: F of every agent born, eligible or not
 
 
 StepHook = Callable[[torch.Tensor, torch.Tensor, torch.Tensor], None]
@@ -129,6 +132,151 @@ def _spawners(pos: torch.Tensor, alive: torch.Tensor, spots: torch.Tensor, allow
     return ok & (ok.cumsum(1) <= room)
 
 
+class Episode:
+    """One batched episode that advances a step at a time: ``E`` environments of one scenario.
+
+    :func:`rollout` is ``Episode(...)``, :meth:`step` ``scenario.horizon`` times, :meth:`result`;
+    the viewer steps one live and may swap :attr:`policy` between steps (the next step asks the
+    new one). All randomness is drawn at construction, per environment from its own seed.
+
+    Args:
+        world: the scenario's world (its goals are registered here if missing).
+        scenario: the scenario; its ``horizon`` bounds the steps.
+        policy: ``(positions [E, N, 2], goal_ids [E, N]) -> desired velocities [E, N, 2]``.
+        seeds: one seed per environment.
+        config: episode settings.
+        simulator: the navigator (default: one built for the scenario).
+        on_step: called after each step's policy query with ``(positions, goal_ids, alive)``.
+
+    Attributes:
+        t: steps taken.
+        positions: [E, N, 2] float64; alive, group: [E, N] (slots of dead agents keep stale values).
+        desired: [E, N, 2] the last step's policy velocities (0 for dead slots; zeros before a step).
+        goal_ids: [G] world goal id of each group.
+    """
+
+    def __init__(self, world: World, scenario: Scenario, policy: Callable[[torch.Tensor, torch.Tensor], torch.Tensor],
+                 seeds: Sequence[int], config: EpisodeConfig = EpisodeConfig(), simulator: Simulator | None = None,
+                 on_step: StepHook | None = None):
+        self.world, self.scenario, self.policy, self.config, self.on_step = world, scenario, policy, config, on_step
+        self.sim = simulator or make_simulator(world, scenario)
+        n_env, n_slots, horizon = len(seeds), scenario.max_agents, scenario.horizon
+        r = scenario.agent.radius
+        starts = torch.tensor([g.start for g in scenario.groups], dtype=torch.float64)  # [G, 2]
+        self.goal_ids = world.add_goals(np.array([g.goal for g in scenario.groups], dtype=np.float64))  # [G]
+        self._goal_blocks = world.block_of(world.goals[self.goal_ids])  # [G]
+        self._cap = torch.tensor([g.count or horizon * n_slots for g in scenario.groups])  # [G]
+        n_groups = len(starts)
+
+        # All randomness up front, per environment from its own seed.
+        jitter = torch.empty((n_env, horizon, n_groups, 2), dtype=torch.float64)
+        order = torch.empty((n_env, horizon, n_groups), dtype=torch.long)
+        for e, s in enumerate(seeds):
+            gen = torch.Generator().manual_seed(int(s))
+            unit = torch.rand((horizon, n_groups, 2), generator=gen, dtype=torch.float64)
+            jitter[e] = (unit * 2 - 1) * config.spawn_jitter
+            order[e] = torch.argsort(torch.rand((horizon, n_groups), generator=gen), dim=-1)
+        spots = starts + jitter  # [E, T, G, 2]
+        clear = _clearance(spots, scenario) >= r
+        spots = torch.where(clear.unsqueeze(-1), spots, starts.expand_as(spots))
+        spot_sd = world.graph.sd(spots, self.goal_ids.expand(spots.shape[:-1]))  # [E, T, G]
+
+        # Candidates in each environment's own order of groups, per step: the k-th group to try,
+        # its spot and SD, and which earlier spots of the same step it is too close to.
+        self._order = order
+        self._rank_spots = spots.gather(2, order.unsqueeze(-1).expand_as(spots))  # [E, T, G, 2]
+        self._rank_sd = spot_sd.gather(2, order)  # [E, T, G]
+        between = torch.linalg.vector_norm(self._rank_spots.unsqueeze(-2) - self._rank_spots.unsqueeze(-3), dim=-1)
+        self._clash = (between < 2 * r).tril(-1)  # [E, T, G, G]
+        self._may_clash = self._clash.flatten(2).any(2).any(0).tolist()  # [T]
+
+        self.t = 0
+        self.positions = torch.zeros((n_env, n_slots, 2), dtype=torch.float64)
+        self.velocities = torch.zeros_like(self.positions)
+        self.desired = torch.zeros_like(self.positions)
+        self.alive = torch.zeros((n_env, n_slots), dtype=torch.bool)
+        self.group = torch.zeros((n_env, n_slots), dtype=torch.long)
+        self._birth = torch.zeros((n_env, n_slots), dtype=torch.long)
+        self._sd0 = torch.ones((n_env, n_slots), dtype=torch.float64)
+        self._best = torch.zeros_like(self._sd0)
+        self._last_progress = torch.zeros_like(self._birth)
+        self._spawned = torch.zeros((n_env, n_groups), dtype=torch.long)
+        self._done: list[tuple[torch.Tensor, ...]] = []  # (env, birth, sd0, arrival step) of arrived agents
+        self._min_sep = torch.full((n_env,), torch.inf, dtype=torch.float64)
+        self._collisions = torch.zeros(n_env, dtype=torch.long)
+        self._frames = [] if config.record else None
+
+    @property
+    def finished(self) -> bool:
+        """True once ``scenario.horizon`` steps were taken (the spawn draws end there)."""
+        return self.t >= self.scenario.horizon
+
+    @property
+    def state(self) -> CrowdState:
+        return CrowdState(positions=self.positions, velocities=self.velocities, alive=self.alive)
+
+    def step(self) -> None:
+        """Spawn, query the policy, move everyone collision-free, delete arrivals, track progress."""
+        if self.finished:
+            raise RuntimeError(f"episode is over: all {self.scenario.horizon} steps were taken")
+        t, config, world, r = self.t, self.config, self.world, self.scenario.agent.radius
+        pos, vel, alive, group = self.positions, self.velocities, self.alive, self.group
+        g_rank = self._order[:, t]  # [E, G]
+        allowed = self._spawned.gather(1, g_rank) < self._cap[g_rank]
+        spawn = _spawners(pos, alive, self._rank_spots[:, t], allowed,
+                          self._clash[:, t] if self._may_clash[t] else None, 2 * r)
+        if bool(spawn.any()):
+            e_s, k_s = torch.nonzero(spawn, as_tuple=True)  # by environment, then rank
+            # The j-th spawner of an environment takes its j-th dead slot.
+            nth = spawn.cumsum(1)[e_s, k_s].unsqueeze(1)
+            s_s = torch.searchsorted((~alive).cumsum(1)[e_s], nth).squeeze(1)
+            g_s = g_rank[e_s, k_s]
+            pos[e_s, s_s] = self._rank_spots[e_s, t, k_s]
+            vel[e_s, s_s] = 0.0
+            alive = alive.index_put((e_s, s_s), torch.ones_like(e_s, dtype=torch.bool))  # hooks may keep the old
+            group[e_s, s_s] = g_s
+            self._birth[e_s, s_s] = t
+            self._sd0[e_s, s_s] = self._best[e_s, s_s] = self._rank_sd[e_s, t, k_s]
+            self._last_progress[e_s, s_s] = t
+            self._spawned[e_s, g_s] += 1
+
+        gid = self.goal_ids[group]
+        desired = torch.where(alive.unsqueeze(-1), self.policy(pos, gid), 0.0)
+        if self.on_step is not None:
+            self.on_step(pos, gid, alive)
+        state = self.sim.step(CrowdState(positions=pos, velocities=vel, alive=alive), desired)
+        pos, vel = state.positions.clone(), state.velocities.clone()
+        sep, overlaps = _separation(pos, alive, 2 * r - 1e-6)
+        self._min_sep = torch.minimum(self._min_sep, sep)
+        self._collisions += overlaps
+
+        arrived = alive & (world.block_of(pos) == self._goal_blocks[group])
+        if arrived.any():
+            e_a, s_a = torch.nonzero(arrived, as_tuple=True)
+            self._done.append((e_a, self._birth[e_a, s_a], self._sd0[e_a, s_a], torch.full_like(e_a, t + 1)))
+            alive = alive & ~arrived
+        if (t + 1) % config.check_every == 0:
+            sd = world.graph.sd(pos, gid)
+            improved = alive & (sd < self._best - config.progress)
+            self._best = torch.where(improved, sd, self._best)
+            self._last_progress = torch.where(improved, t + 1, self._last_progress)
+        if self._frames is not None:
+            self._frames.append((pos.clone(), alive.clone(), group.clone()))
+        self.positions, self.velocities, self.alive, self.desired, self.t = pos, vel, alive, desired, t + 1
+
+    def result(self) -> EpisodeResult:
+        """Metrics per environment of the steps taken so far, as if the horizon ended now.
+
+        Returns:
+            Metrics per environment, and the trajectory if ``config.record`` (None before a step).
+        """
+        sd_end = self.world.graph.sd(self.positions, self.goal_ids[self.group])
+        stuck = (self.alive & (self.t - self._last_progress >= self.config.stuck_window)).sum(1)
+        return _summarise(len(self._spawned), self.t, self.scenario.agent.v_max, self._done, self.alive,
+                          self._birth, self._sd0, sd_end, stuck, self._min_sep, self._collisions,
+                          self._frames or None, self._spawned)
+
+
 def rollout(
     world: World,
     scenario: Scenario,
@@ -138,7 +286,7 @@ def rollout(
     simulator: Simulator | None = None,
     on_step: StepHook | None = None,
 ) -> EpisodeResult:
-    """Run one episode per seed, all environments batched.
+    """Run one episode per seed, all environments batched, for the scenario's horizon.
 
     Args:
         world: the scenario's world (its goals are registered here if missing).
@@ -150,95 +298,10 @@ def rollout(
     Returns:
         Metrics per environment, and the trajectory if ``config.record``.
     """
-    sim = simulator or make_simulator(world, scenario)
-    n_env, n_slots, horizon = len(seeds), scenario.max_agents, scenario.horizon
-    r, v_max = scenario.agent.radius, scenario.agent.v_max
-    starts = torch.tensor([g.start for g in scenario.groups], dtype=torch.float64)  # [G, 2]
-    goal_ids = world.add_goals(np.array([g.goal for g in scenario.groups], dtype=np.float64))  # [G]
-    goal_blocks = world.block_of(world.goals[goal_ids])  # [G]
-    cap = torch.tensor([g.count or horizon * n_slots for g in scenario.groups])  # [G]
-    n_groups = len(starts)
-
-    # All randomness up front, per environment from its own seed.
-    jitter = torch.empty((n_env, horizon, n_groups, 2), dtype=torch.float64)
-    order = torch.empty((n_env, horizon, n_groups), dtype=torch.long)
-    for e, s in enumerate(seeds):
-        gen = torch.Generator().manual_seed(int(s))
-        jitter[e] = (torch.rand((horizon, n_groups, 2), generator=gen, dtype=torch.float64) * 2 - 1) * config.spawn_jitter
-        order[e] = torch.argsort(torch.rand((horizon, n_groups), generator=gen), dim=-1)
-    spots = starts + jitter  # [E, T, G, 2]
-    clear = _clearance(spots, scenario) >= r
-    spots = torch.where(clear.unsqueeze(-1), spots, starts.expand_as(spots))
-    spot_sd = world.graph.sd(spots, goal_ids.expand(spots.shape[:-1]))  # [E, T, G]
-
-    # Candidates in each environment's own order of groups, per step: the k-th group to try,
-    # its spot and SD, and which earlier spots of the same step it is too close to.
-    rank_spots = spots.gather(2, order.unsqueeze(-1).expand_as(spots))  # [E, T, G, 2]
-    rank_sd = spot_sd.gather(2, order)  # [E, T, G]
-    between = torch.linalg.vector_norm(rank_spots.unsqueeze(-2) - rank_spots.unsqueeze(-3), dim=-1)
-    clash = (between < 2 * r).tril(-1)  # [E, T, G, G]
-    may_clash = clash.flatten(2).any(2).any(0).tolist()  # [T]
-
-    pos = torch.zeros((n_env, n_slots, 2), dtype=torch.float64)
-    vel = torch.zeros_like(pos)
-    alive = torch.zeros((n_env, n_slots), dtype=torch.bool)
-    group = torch.zeros((n_env, n_slots), dtype=torch.long)
-    birth = torch.zeros((n_env, n_slots), dtype=torch.long)
-    sd0 = torch.ones((n_env, n_slots), dtype=torch.float64)
-    best = torch.zeros_like(sd0)
-    last_progress = torch.zeros_like(birth)
-    spawned = torch.zeros((n_env, n_groups), dtype=torch.long)
-    done: list[tuple[torch.Tensor, ...]] = []  # (env, birth, sd0, arrival step) of arrived agents
-    min_sep = torch.full((n_env,), torch.inf, dtype=torch.float64)
-    collisions = torch.zeros(n_env, dtype=torch.long)
-    frames = [] if config.record else None
-
-    for t in range(horizon):
-        g_rank = order[:, t]  # [E, G]
-        allowed = spawned.gather(1, g_rank) < cap[g_rank]
-        spawn = _spawners(pos, alive, rank_spots[:, t], allowed, clash[:, t] if may_clash[t] else None, 2 * r)
-        if bool(spawn.any()):
-            e_s, k_s = torch.nonzero(spawn, as_tuple=True)  # by environment, then rank
-            # The j-th spawner of an environment takes its j-th dead slot.
-            nth = spawn.cumsum(1)[e_s, k_s].unsqueeze(1)
-            s_s = torch.searchsorted((~alive).cumsum(1)[e_s], nth).squeeze(1)
-            g_s = g_rank[e_s, k_s]
-            pos[e_s, s_s] = rank_spots[e_s, t, k_s]
-            vel[e_s, s_s] = 0.0
-            alive = alive.index_put((e_s, s_s), torch.ones_like(e_s, dtype=torch.bool))  # hooks may keep the old
-            group[e_s, s_s] = g_s
-            birth[e_s, s_s] = t
-            sd0[e_s, s_s] = best[e_s, s_s] = rank_sd[e_s, t, k_s]
-            last_progress[e_s, s_s] = t
-            spawned[e_s, g_s] += 1
-
-        gid = goal_ids[group]
-        desired = torch.where(alive.unsqueeze(-1), policy(pos, gid), 0.0)
-        if on_step is not None:
-            on_step(pos, gid, alive)
-        state = sim.step(CrowdState(positions=pos, velocities=vel, alive=alive), desired)
-        pos, vel = state.positions.clone(), state.velocities.clone()
-        sep, overlaps = _separation(pos, alive, 2 * r - 1e-6)
-        min_sep = torch.minimum(min_sep, sep)
-        collisions += overlaps
-
-        arrived = alive & (world.block_of(pos) == goal_blocks[group])
-        if arrived.any():
-            e_a, s_a = torch.nonzero(arrived, as_tuple=True)
-            done.append((e_a, birth[e_a, s_a], sd0[e_a, s_a], torch.full_like(e_a, t + 1)))
-            alive = alive & ~arrived
-        if (t + 1) % config.check_every == 0:
-            sd = world.graph.sd(pos, gid)
-            improved = alive & (sd < best - config.progress)
-            best = torch.where(improved, sd, best)
-            last_progress = torch.where(improved, t + 1, last_progress)
-        if frames is not None:
-            frames.append((pos.clone(), alive.clone(), group.clone()))
-
-    sd_end = world.graph.sd(pos, goal_ids[group])
-    stuck = (alive & (horizon - last_progress >= config.stuck_window)).sum(1)
-    return _summarise(n_env, horizon, v_max, done, alive, birth, sd0, sd_end, stuck, min_sep, collisions,
-                      frames, spawned)
+    episode = Episode(world, scenario, policy, seeds, config, simulator, on_step)
+    for _ in range(scenario.horizon):
+        episode.step()
+    return episode.result()
 
 
 def _summarise(n_env, horizon, v_max, done, alive, birth, sd0, sd_end, stuck, min_sep, collisions, frames, spawned):
@@ -252,7 +315,7 @@ def _summarise(n_env, horizon, v_max, done, alive, birth, sd0, sd_end, stuck, mi
     ends = torch.cat([torch.zeros_like(a_sd0), sd_end[e_alive, s_alive]])
     f = fraction_of_travel(ends, starts, arrived)
     keep = eligible(births, starts, horizon, v_max)
-    metrics, agent_f = [], []
+    metrics, agent_f, born_f = [], [], []
     for e in range(n_env):
         m = (envs == e) & keep
         fe = f[m]
@@ -264,6 +327,7 @@ def _summarise(n_env, horizon, v_max, done, alive, birth, sd0, sd_end, stuck, mi
             collisions=int(collisions[e]), min_separation=float(min_sep[e]), steps=horizon,
         ))
         agent_f.append(fe.numpy())
+        born_f.append(f[envs == e].numpy())
     trajectory = None
     if frames is not None:
         pos0 = torch.zeros_like(frames[0][0])
@@ -272,4 +336,4 @@ def _summarise(n_env, horizon, v_max, done, alive, birth, sd0, sd_end, stuck, mi
             alive=torch.stack([torch.zeros_like(frames[0][1])] + [f[1] for f in frames]).numpy(),
             group=torch.stack([frames[0][2]] + [f[2] for f in frames]).numpy(),
         )
-    return EpisodeResult(metrics=metrics, trajectory=trajectory, agent_f=agent_f)
+    return EpisodeResult(metrics=metrics, trajectory=trajectory, agent_f=agent_f, born_f=born_f)

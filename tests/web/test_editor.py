@@ -21,7 +21,6 @@ sync_api = pytest.importorskip("playwright.sync_api", reason="playwright is not 
 ROOT = Path(__file__).resolve().parents[2]
 CHROMIUM = Path("/usr/bin/chromium")
 TOKEN = "editor-token"
-IMAGES = ROOT / "docs" / "img"
 ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update",
         "--disable-sync", "--no-first-run", "--disable-quic"]
 
@@ -118,7 +117,7 @@ def add_group(page, canvas, start, goal):
     canvas.click(*goal)
 
 
-def test_draw_upload_see_rules_simulate_and_play(page):
+def test_draw_upload_see_rules_simulate_and_play(page, screenshot_dir):
     set_size(page, 8, 8)
     canvas = Canvas(page)
     page.get_by_role("radio", name="Obstacle").check()
@@ -168,7 +167,7 @@ def test_draw_upload_see_rules_simulate_and_play(page):
     assert page.get_by_test_id("step-counter").inner_text() == "step 100 / 120"
     page.mouse.move(0, 0)
     page.evaluate("window.scrollTo(0, 0)")
-    page.screenshot(path=str(IMAGES / "editor.png"))
+    page.screenshot(path=str(screenshot_dir / "editor.png"))
 
 
 def label_near(page, canvas, loc, point):
@@ -182,7 +181,7 @@ def label_near(page, canvas, loc, point):
     return label.inner_text()
 
 
-def test_server_errors_show_beside_the_offending_shape(page):
+def test_server_errors_show_beside_the_offending_shape(page, screenshot_dir):
     set_size(page, 8, 8)
     canvas = Canvas(page)
     page.get_by_role("radio", name="Obstacle").check()
@@ -200,7 +199,7 @@ def test_server_errors_show_beside_the_offending_shape(page):
     assert "bad" in page.get_by_test_id("group-item").first.get_attribute("class")
     page.mouse.move(0, 0)
     page.evaluate("window.scrollTo(0, 0)")
-    page.screenshot(path=str(IMAGES / "editor_error.png"))
+    page.screenshot(path=str(screenshot_dir / "editor_error.png"))
 
     # An edit makes the errors stale; a map shrunk under an obstacle puts it off the grid.
     set_size(page, 6, 8)

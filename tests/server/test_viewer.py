@@ -1,0 +1,245 @@
+"""The viser viewer, server side: scene state follows the episode, GUI controls drive it; one browser smoke test."""
+
+import socket
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+viser = pytest.importorskip("viser")
+
+from model.policy import LearnedPolicy  # noqa: E402
+from model.weights import load as load_model  # noqa: E402
+from server.viewer import MAX_STEPS_PER_FRAME, Viewer, grid_segments, obstacle_mesh  # noqa: E402
+from sim.maps import parse_scenario  # noqa: E402
+from sim.rules import BaselinePolicy, ExpertPolicy  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[2]
+CHROMIUM = Path("/usr/bin/chromium")
+ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update",
+        "--disable-sync", "--no-first-run", "--disable-quic"]
+STREET = {
+    "version": 1, "name": "street", "width": 10, "height": 6,
+    "obstacles": [[0, 0, 10, 2], [0, 4, 10, 6]],
+    "groups": [{"start": [0.5, 2.5], "goal": [9.5, 3.5]}, {"start": [9.5, 3.5], "goal": [0.5, 2.5]}],
+    "max_agents": 6, "horizon": 60,
+}
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _broken(world):
+    raise ValueError("this policy cannot be bound")
+
+
+@pytest.fixture
+def viewer():
+    server = viser.ViserServer(host="127.0.0.1", port=_free_port(), verbose=False)
+    scenarios = {"test/test-000": ROOT / "scenarios/test/test-000.json", "street": parse_scenario(STREET)}
+    policies = {"baseline": BaselinePolicy, "expert": ExpertPolicy, "broken": _broken}
+    v = Viewer(server, scenarios, policies, scenario="test/test-000", policy="baseline")
+    yield v
+    v.stop()
+    server.stop()
+
+
+def _alive(v):
+    e = v.episode
+    return e.positions[0][e.alive[0]].numpy()
+
+
+def test_agents_on_the_scene_follow_the_simulator_step_by_step(viewer):
+    assert viewer.episode.t == 0 and len(viewer.agent_positions()) == 0
+    seen = set()
+    for t in range(1, 41):
+        viewer.gui_episode.value = "Step"  # the GUI's Step button, through its callback
+        assert viewer.episode.t == t
+        shown, alive = viewer.agent_positions(), _alive(viewer)
+        assert shown.shape == alive.shape
+        np.testing.assert_allclose(shown, alive, atol=1e-5)  # float32 on the wire
+        seen.add(len(alive))
+    assert max(seen) > 5  # agents were spawned and drawn
+    colours = np.asarray(viewer._agents.batched_colors)[np.asarray(viewer.episode.alive[0])]
+    groups = viewer.episode.group[0][viewer.episode.alive[0]].numpy()
+    assert all(np.array_equal(colours[i], colours[j]) == (groups[i] == groups[j])
+               for i in range(len(groups)) for j in range(len(groups)))
+    viewer.gui_episode.value = "Reset"
+    assert viewer.episode.t == 0 and len(viewer.agent_positions()) == 0
+
+
+def test_policy_dropdown_swaps_the_policy_of_the_live_episode(viewer):
+    viewer.step(60)
+    episode = viewer.episode
+    pos, gid = episode.positions, episode.goal_ids[episode.group]
+    alive = episode.alive
+    assert isinstance(episode.policy, BaselinePolicy)
+    before = episode.policy(pos, gid)[alive]
+    viewer.gui_policy.value = "expert"  # fires the dropdown's callback, as a click in the browser does
+    assert viewer.episode is episode and episode.t == 60  # the same episode goes on
+    assert isinstance(episode.policy, ExpertPolicy) and episode.policy.name == "expert"
+    after = episode.policy(pos, gid)[alive]
+    assert not torch.allclose(before, after)
+    viewer.step()
+    assert episode.t == 61 and "expert" in viewer.readout()
+
+
+def test_a_policy_that_fails_to_bind_leaves_the_old_one(viewer):
+    viewer.gui_policy.value = "broken"
+    assert viewer.gui_policy.value == "baseline" and isinstance(viewer.episode.policy, BaselinePolicy)
+    assert "cannot be bound" in viewer.last_message
+
+
+def test_scenario_dropdown_rebuilds_scene_and_episode(viewer):
+    viewer.gui_policy.value = "expert"
+    viewer.gui_scenario.value = "street"
+    assert viewer.episode.scenario.name == "street" and viewer.episode.t == 0
+    assert isinstance(viewer.episode.policy, ExpertPolicy)  # the chosen policy, bound to the new map
+    assert np.asarray(viewer._agents.batched_positions).shape == (STREET["max_agents"], 3)
+    assert viewer.gui_arrow_group.options == ("group 0", "group 1")
+    viewer.step(STREET["horizon"] + 5)  # stops at the horizon
+    assert viewer.episode.finished and not viewer.playing
+
+
+def test_rule_arrows_are_the_policy_at_block_centres(viewer):
+    viewer.gui_policy.value = "expert"
+    viewer.gui_arrow_group.value = "group 1"
+    points = np.asarray(viewer._nodes["arrows"].points)  # [A, 2, 3]
+    world = viewer.world
+    goal = viewer.episode.goal_ids[1]
+    centres = torch.tensor(world.grid.centres, dtype=torch.float64)
+    v = viewer.episode.policy(centres, torch.full((len(centres),), int(goal))).numpy()
+    keep = np.linalg.norm(v, axis=1) > 1e-3
+    np.testing.assert_allclose(points[:, :, :2].mean(1), centres.numpy()[keep], atol=1e-5)
+    direction = points[:, 1, :2] - points[:, 0, :2]
+    np.testing.assert_allclose(direction, v[keep] / world.v_max * 0.8, atol=1e-5)
+    viewer.gui_arrows.value = False
+    assert "arrows" not in viewer._nodes
+
+
+def test_play_advances_in_the_background_at_the_set_speed(viewer):
+    viewer.gui_speed.value = 60
+    viewer.start()
+    start = time.monotonic()
+    viewer.gui_play.value = True  # click Play
+    # A loaded machine may step slower than asked, never faster: wait for progress, bound the rate.
+    while viewer.episode.t < 5 and time.monotonic() - start < 20:
+        time.sleep(0.05)
+    viewer.gui_play.value = True  # click Pause
+    elapsed, t = time.monotonic() - start, viewer.episode.t
+    assert viewer.playing is False and 5 <= t <= 60 * elapsed + 2, (t, elapsed)
+    time.sleep(0.5)  # a frame already in flight when Pause was clicked may still land
+    settled = viewer.episode.t
+    time.sleep(0.5)
+    assert viewer.episode.t == settled <= t + MAX_STEPS_PER_FRAME
+
+
+def test_scene_geometry_helpers():
+    vertices, faces = obstacle_mesh(np.array([[0, 0, 2, 1], [3, 3, 4, 5]]), 0.5)
+    assert vertices.shape == (16, 3) and faces.shape == (24, 3)
+    assert vertices[:8, :2].min(0).tolist() == [0, 0] and vertices[8:, :2].max(0).tolist() == [4, 5]
+    seg = grid_segments(3, 2)
+    assert seg.shape == (4 + 3, 2, 3)
+
+
+def _view_args(monkeypatch, argv):
+    """What ``traffic-rules view ARGV`` hands the viewer (its blocking serve() replaced)."""
+    import server.viewer
+    from server.cli import main
+
+    seen = {}
+    monkeypatch.setattr(server.viewer, "serve", lambda scenarios, policies, **kw: seen.update(
+        scenarios=scenarios, policies=policies, **kw))
+    monkeypatch.chdir(ROOT)
+    assert main(["view", *argv]) == 0
+    return seen
+
+
+def test_view_command_offers_scenarios_rules_and_shipped_models(monkeypatch):
+    seen = _view_args(monkeypatch, ["scenarios/test/test-003.json", "--policy", "models/il", "--max-agents", "50",
+                                    "--port", "9999", "--paused"])
+    assert seen["scenario"] == "test/test-003" and "examples/rvo-circle" in seen["scenarios"]
+    assert {"baseline", "expert", "il"} <= set(seen["policies"]) and seen["policy"] == "il"
+    assert seen["overrides"] == {"max_agents": 50} and seen["port"] == 9999 and seen["play"] is False
+
+
+def test_service_policies_answer_like_the_local_model(tmp_path, monkeypatch):
+    """End to end against the real service: its models join the dropdown; binding one uploads the map."""
+    uvicorn = pytest.importorskip("uvicorn")
+    from server.app import create_app
+    from server.client import ServiceClient, service_policies
+    from server.settings import Settings
+    from sim.maps import load
+    from sim.world import World
+
+    settings = Settings(data_dir=tmp_path / "data", api_token="t0k", shipped_models_dir=ROOT / "models",
+                        default_model="il", scenarios_root=tmp_path)
+    port = _free_port()
+    service = uvicorn.Server(uvicorn.Config(create_app(settings), host="127.0.0.1", port=port, log_level="warning"))
+    thread = threading.Thread(target=service.run, daemon=True)
+    thread.start()
+    deadline = time.monotonic() + 30
+    while not service.started:
+        assert thread.is_alive() and time.monotonic() < deadline, "the service did not start"
+        time.sleep(0.05)
+    try:
+        client = ServiceClient(f"http://127.0.0.1:{port}", token="t0k")
+        policies = service_policies(client)
+        assert "service:il" in policies
+        spec = load(ROOT / "scenarios/test/test-003.json")
+        world = World.for_scenario(spec)
+        remote = policies["service:il"](world)
+        local = LearnedPolicy(world, load_model(ROOT / "models/il")[0])
+        pos = torch.tensor(world.grid.centres, dtype=torch.float64)[None] + 0.1
+        gid = torch.zeros(pos.shape[:2], dtype=torch.long)
+        torch.testing.assert_close(remote(pos, gid), local(pos, gid), atol=1e-6, rtol=0)
+        assert policies["service:il"](world).map_id == remote.map_id  # uploaded once
+        # `view --service URL --map ID`: the stored scenario, answered by its own rule, no token needed.
+        monkeypatch.delenv("TRAFFIC_RULES_API_TOKEN", raising=False)
+        seen = _view_args(monkeypatch, ["--service", client.base_url, "--map", remote.map_id])
+        assert seen["policy"] == f"service map {remote.map_id}" and seen["scenario"].startswith("service/test-003")
+        served = seen["policies"][seen["policy"]](World.for_scenario(seen["scenarios"][seen["scenario"]]))
+        torch.testing.assert_close(served(pos, gid), local(pos, gid), atol=1e-6, rtol=0)
+        with pytest.raises(ValueError, match="answers only on its own map"):
+            seen["policies"][seen["policy"]](World.for_scenario(parse_scenario(STREET)))
+    finally:
+        service.should_exit = True
+        thread.join(10)
+
+
+@pytest.mark.skipif(not CHROMIUM.exists(), reason=f"no {CHROMIUM} (Debian: apt-get install chromium)")
+def test_browser_shows_the_scene_and_saves_a_screenshot(screenshot_dir):
+    sync_api = pytest.importorskip("playwright.sync_api", reason="playwright is not installed")
+    server = viser.ViserServer(host="127.0.0.1", port=_free_port(), verbose=False)
+    net, _ = load_model(ROOT / "models/il")
+    v = Viewer(server, {"test/test-016": ROOT / "scenarios/test/test-016.json"},
+               {"baseline": BaselinePolicy, "il": lambda world: LearnedPolicy(world, net)},
+               scenario="test/test-016", policy="il")
+    try:
+        v.step(180)
+        with sync_api.sync_playwright() as p:
+            browser = p.chromium.launch(executable_path=str(CHROMIUM), args=ARGS)
+            page = browser.new_page(viewport={"width": 1280, "height": 800})
+            problems = []
+            page.on("pageerror", lambda err: problems.append(str(err)))
+            page.goto(f"http://127.0.0.1:{server.get_port()}/")
+            page.wait_for_selector("canvas", timeout=30_000)
+            page.wait_for_function("document.body.innerText.includes('delivered')", timeout=30_000)
+            time.sleep(2)
+            # Software WebGL makes viser post a warning toast over the scene; close it for the picture.
+            for button in page.locator(".mantine-Notification-closeButton").all():
+                button.click()
+            time.sleep(2)
+            page.screenshot(path=str(screenshot_dir / "viewer.png"))
+            assert (screenshot_dir / "viewer.png").stat().st_size > 10_000
+            assert len(server.get_clients()) == 1
+            browser.close()
+        assert not problems, problems
+    finally:
+        server.stop()

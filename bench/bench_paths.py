@@ -1,10 +1,12 @@
 """Benchmark ``sim.paths.VisibilityGraph`` on a 32x32 test map (a script, not a test).
 
 Run: ``.venv/bin/python bench/bench_paths.py [--map scenarios/test/test-016.json] [--reps 200]
-[--threads 1]`` (``--map synthetic`` uses a generated Manhattan grid instead). Prints machine
-info, then one Markdown table: build time, the batched hot path (``sp``, ``sd``) for 40 to
-2,000 agents, the dense exact ``distance``, and as a peer in the same run an independent
-shapely + networkx reference that answers one query at a time.
+[--threads 1] [--road-sides 16 32 64 128 --build-reps 3]`` (``--map synthetic`` uses a generated
+Manhattan grid instead). Prints machine info, then one Markdown table: build time, the batched
+hot path (``sp``, ``sd``) for 40 to 2,000 agents, the dense exact ``distance``, and as a peer in
+the same run an independent shapely + networkx reference that answers one query at a time.
+With ``--road-sides``, first a table of build times (wall and CPU, medians) on road maps of
+2×2 buildings every 4 blocks (the service benchmark's upload maps), radius 0.3.
 """
 
 from __future__ import annotations
@@ -94,15 +96,38 @@ def median_ms(fn, reps: int) -> float:
     return 1e3 * float(np.median(times))
 
 
+def road_builds(sides: list[int], reps: int) -> None:
+    """Build time of road maps (2×2 buildings on a 4-block pitch), one Markdown table."""
+    print("\n| road map | obstacles | vertices | free blocks | non-NEVER pairs | build wall ms |"
+          " build CPU ms |")
+    print("|---|---:|---:|---:|---:|---:|---:|")
+    for side in sides:
+        corners = range(2, side - 3, 4)
+        obstacles = np.array([[x, y, x + 2, y + 2] for x in corners for y in corners], dtype=np.float64)
+        wall, cpu = [], []
+        for _ in range(reps):
+            start, start_cpu = time.perf_counter(), time.process_time()
+            graph = VisibilityGraph.build(side, side, obstacles, RADIUS)
+            wall.append(time.perf_counter() - start)
+            cpu.append(time.process_time() - start_cpu)
+        pairs = len(graph._vertex_class["block"])
+        print(f"| {side}×{side} | {len(obstacles)} | {len(graph.vertices)} | {len(graph.blocks.ij):,} | {pairs:,} | "
+              f"{1e3 * np.median(wall):.0f} | {1e3 * np.median(cpu):.0f} |", flush=True)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--map", default=str(Path(__file__).resolve().parents[1] / "scenarios/test/test-016.json"))
     parser.add_argument("--reps", type=int, default=200)
     parser.add_argument("--threads", type=int, default=1)
+    parser.add_argument("--road-sides", type=int, nargs="*", default=[], help="road maps to time the build on")
+    parser.add_argument("--build-reps", type=int, default=3)
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     print(f"platform: {platform.platform()}; python {platform.python_version()}; "
           f"torch {torch.__version__}, {torch.get_num_threads()} thread(s); cpus {os.cpu_count()}")
+    if args.road_sides:
+        road_builds(args.road_sides, args.build_reps)
 
     if args.map == "synthetic":
         obstacles, width, height, name, scenario_goals = manhattan(), SIZE, SIZE, "synthetic Manhattan grid", None

@@ -48,8 +48,9 @@ class Settings(BaseSettings):
 
     # Limits: every request beyond one is answered with a 4xx, never a 500 or a hang.
     max_body_bytes: int = Field(8 * 1024 * 1024, ge=1024)
-    # Uploads build the map's visibility tables, which grow steeply with size (64×64 about 9 s
-    # on two cores, 128×128 minutes): beyond 64 a request would look like a hang.
+    # Uploads build the map's visibility tables, which grow steeply with size (road maps on two
+    # cores: 64×64 about 0.3 s to the 201, 128×128 about 4 s; docs/BENCHMARKS.md): beyond 64 a
+    # request still takes seconds.
     max_map_side: int = Field(64, ge=2)
     max_map_blocks: int = Field(64 * 64, ge=4)
     max_obstacles: int = Field(4096, ge=1)

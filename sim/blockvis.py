@@ -3,13 +3,15 @@
 from __future__ import annotations
 
 import numpy as np
-import shapely
 import torch
 
 from sim import geometry as geo
+from sim import visibility as vis
 
 NEVER, ALWAYS, MAYBE = 0, 1, 2
 _SHADOW_EPS = 1e-6  # shadows are cast by rectangles shrunk this much, so grazing stays visible
+_TRACE = 2  # side of the super-blocks that visibility is traced through, in blocks
+_DENSE_PAIRS = 1 << 23  # (block, target) pairs up to which classify indexes them densely
 
 
 class BlockVisibility:
@@ -24,6 +26,13 @@ class BlockVisibility:
     - NEVER: the free part lies inside the union of the shadows that the rectangles, shrunk
       by ``_SHADOW_EPS``, cast from ``t``: every segment enters an interior;
     - MAYBE: otherwise, with the rectangles meeting some hull as the only ones to test.
+
+    ``classify`` finds the status of every (block, target) pair by tracing each target's
+    visibility through the block grid (``sim.visibility``), so its cost follows what the
+    targets see; the few pairs it cannot settle within rounding get the exact hull test. It
+    keeps the pairs that are not NEVER, sorted by block then target. The rectangle lists of
+    MAYBE pairs are found when a goal's rows need them (``ListCache``), with the same kernel
+    on the same operands as a dense test, from rectangles bucketed by unit row and column.
 
     Per goal, a block row keeps only targets that can win the argmin for some point of the
     block: those whose lower bound ``min|b - t| + D_g(t)`` does not exceed the best upper
@@ -44,68 +53,148 @@ class BlockVisibility:
         self.rects = geo.config_rects(obstacles, width, height, radius)
         every = np.concatenate([self.rects, geo.inflate(geo.wall_rects(width, height), radius)])
         # Rectangles reaching into a block: the only ones its points can be inside of.
-        near = ((every[None, :, :2] + geo.EPS < squares[:, None, 2:])
-                & (every[None, :, 2:] - geo.EPS > squares[:, None, :2])).all(-1)
-        self.block_rects = _pad_rows(near, geo.inflate(every, -geo.EPS))
-        self.free = shapely.difference(shapely.box(*squares.T), shapely.union_all(shapely.box(*every.T)))
-        cells = [(b, c) for b in range(len(self.ij)) for c in _free_cells(squares[b], every[near[b]])]
-        self.cell_block = np.array([b for b, _ in cells], dtype=np.int64)
-        self.cells = np.array([c for _, c in cells], dtype=np.float64).reshape(-1, 4)
+        blk, rect = _reaching(squares, every, self.lut, width, height)
+        self.block_rects = _pad_pairs(blk, rect, len(self.ij), geo.inflate(every, -geo.EPS))
+        self.cell_block, self.cells = _free_cells(squares, every, blk, rect)
+        count = np.bincount(self.cell_block, minlength=len(self.ij))
+        self.cell_start, self.cell_count = np.cumsum(count) - count, count
+        # Tracing runs on super-blocks of _TRACE x _TRACE blocks: coordinates scaled by a power
+        # of two are exact, and ``u`` does not change with scale.
+        self._tw, self._th = -(-width // _TRACE), -(-height // _TRACE)
+        ij = self.ij[self.cell_block] // _TRACE
+        self._cells = vis.GridCsr.build(self._tw * self._th, ij[:, 0] * self._th + ij[:, 1],
+                                        self.cells / _TRACE, np.arange(len(self.cells)))
+        self.shrunk = geo.inflate(self.rects, -geo.EPS)
+        self._pieces = _pieces(self.shrunk / _TRACE, geo.inflate(self.rects, -_SHADOW_EPS) / _TRACE,
+                               self._tw, self._th)
+        self._index = geo.BoxIndex(self.shrunk)
+        self._raw_index = geo.BoxIndex(self.rects)
 
-    def classify(self, targets: np.ndarray) -> dict[str, np.ndarray]:
-        """Classify every (free block, target) pair.
+    def classify(self, targets: np.ndarray, points: np.ndarray | None = None) -> dict[str, np.ndarray]:
+        """The status of every (free block, target) pair that is not NEVER.
 
         Args:
             targets: points (vertices or goals); non-free ones are NEVER everywhere.
+            points: also decide which targets see which of these points (``visible``
+                below): ``targets`` itself gives ``geometry.mutual_visibility(targets,
+                rects)``; other points, ``geometry.visible(target, point, rects)`` per pair.
 
         Returns:
-            ``status`` [B, T] (NEVER/ALWAYS/MAYBE) and, for MAYBE pairs ``p = b * T + t``,
-            the rectangles to test: ``rect[start[p]:start[p] + count[p]]``.
+            ``block``, ``target`` [P] (sorted by block, then target) and ``always`` [P]
+            (ALWAYS, else MAYBE); with ``points``, ``visible`` [T, N] bool.
         """
-        n_b, n_t, n_r = len(self.ij), len(targets), len(self.rects)
-        shrunk = geo.inflate(self.rects, -geo.EPS)
-        empty = shapely.is_empty(self.free)
-        free_t = geo.points_free(targets, self.rects, self.width, self.height, self.radius)
-        # NEVER pairs first: they need no rectangle lists, and they are most pairs. A block
-        # inside the shadows of the rectangles shrunk by _SHADOW_EPS always has a rectangle
-        # (shrunk by the smaller EPS) meeting its hull, so it is never ALWAYS either.
-        never = empty[:, None] | ~free_t[None]
-        if n_r:
-            corners = geo.inflate(self.rects, -_SHADOW_EPS)[:, [0, 1, 0, 3, 2, 1, 2, 3]].reshape(-1, 4, 2)
-            reach = 2.0 * (self.width + self.height)
-            blocks = np.flatnonzero(~empty)
-            span = np.array([[0.0, 0.0], [self.width, 0.0], [0.0, self.height], [self.width, self.height]])
-            for t in np.flatnonzero(free_t):
-                shadow = _shadow(corners, targets[t], reach, np.linalg.norm(span - targets[t], axis=-1).max())
-                never[blocks[shapely.covers(shadow, self.free[blocks])], t] = True
-        # Rectangles meeting some cell's hull, for the other pairs only.
-        c_all, t_all = np.nonzero(~never[self.cell_block])
-        found = []
-        step = max(1, (1 << 22) // max(1, n_r))
-        for s in range(0, len(c_all), step):
-            cc, tt = c_all[s:s + step], t_all[s:s + step]
-            tg = targets[tt]
-            lo = np.minimum(self.cells[cc, :2], tg)[:, None]
-            hi = np.maximum(self.cells[cc, 2:], tg)[:, None]
-            # Bounding boxes first; the exact hull test runs only on the survivors.
-            k, r = np.nonzero((lo[..., 0] <= shrunk[:, 2]) & (shrunk[:, 0] <= hi[..., 0])
-                              & (lo[..., 1] <= shrunk[:, 3]) & (shrunk[:, 1] <= hi[..., 1]))
-            c, t = cc[k], tt[k]
-            hit = geo.cone_hits_rect(self.cells[c], targets[t], shrunk[r])
-            found.append(np.unique((self.cell_block[c[hit]] * n_t + t[hit]) * n_r + r[hit]))
-        key = np.unique(np.concatenate(found)) if found else np.zeros(0, np.int64)
-        pair, rect = key // max(1, n_r), key % max(1, n_r)
-        status = np.full(n_b * n_t, ALWAYS, dtype=np.int8)
-        status[pair] = MAYBE
-        status = status.reshape(n_b, n_t)
-        status[never] = NEVER
-        keep = status.reshape(-1)[pair] == MAYBE
-        count = np.bincount(pair[keep], minlength=n_b * n_t)
-        return {"status": status, "start": np.cumsum(count) - count, "count": count, "rect": rect[keep]}
+        n_t = len(targets)
+        free_t = self.is_free(targets)
+        symmetric = points is targets
+        pts = None if points is None else _point_csr(points / _TRACE, self._tw, self._th)
+        tr = vis.trace(self._tw, self._th, targets / _TRACE, free_t, self._pieces, self._cells, pts,
+                       symmetric)
+        key = self.cell_block[tr.cell] * n_t + tr.cell_target
+        if len(self.ij) * n_t <= _DENSE_PAIRS:  # a table over all pairs beats sorting and searching
+            lut = np.zeros(len(self.ij) * n_t, dtype=np.int32)
+            lut[key[tr.seen]] = 1
+            pair = np.flatnonzero(lut)
+            lut[pair] = np.arange(1, len(pair) + 1)
+            at = lut[key] - 1
+            inp = at >= 0
+        else:
+            pair = vis.unique(key[tr.seen])
+            at = np.minimum(np.searchsorted(pair, key), max(len(pair) - 1, 0))
+            inp = (pair[at] == key) if len(pair) else np.zeros(len(key), dtype=bool)
+        pb, pt = pair // max(n_t, 1), pair % max(n_t, 1)
+        at, clear, touched = at[inp], tr.clear[inp], tr.touched[inp]
+        # A block is ALWAYS when every part of every cell is clear (a part never reached is not).
+        share = np.bincount(at, weights=clear / tr.parts[inp], minlength=len(pair))
+        touched_any = np.bincount(at, weights=touched, minlength=len(pair)) > 0
+        unsure_any = np.bincount(at, weights=~clear & ~touched, minlength=len(pair)) > 0
+        always = ~touched_any & (share == self.cell_count[pb])
+        unsure = np.flatnonzero(~touched_any & ~always & unsure_any)
+        if len(unsure):
+            always[unsure] = self.hull_rects(pb[unsure], pt[unsure], targets)[0] == 0
+        out = {"block": pb, "target": pt, "always": always}
+        if points is not None:
+            out["visible"] = self._mutual(targets, tr) if symmetric else self._seen(targets, points, tr)
+        return out
+
+    def _seen(self, targets: np.ndarray, points: np.ndarray, tr: vis.Traced) -> np.ndarray:
+        """``geometry.visible(targets[:, None], points[None], rects)`` from the traced states."""
+        n_p = len(points)
+        key, inv = vis.unique(tr.point_target * n_p + tr.point, inverse=True)
+        seen = np.bincount(inv, weights=tr.point_state == vis.VISIBLE, minlength=len(key)) > 0
+        hidden = np.bincount(inv, weights=tr.point_state == vis.BLOCKED, minlength=len(key)) > 0
+        t, p = key // n_p, key % n_p
+        ask = np.flatnonzero(seen == hidden)
+        if len(ask):
+            seen[ask] = ~self._segments_hit(targets[t[ask]], points[p[ask]])
+        out = np.zeros((len(targets), n_p), dtype=bool)
+        out[t[seen], p[seen]] = True
+        # The trace skips a point at its target: a zero-length segment, clear unless inside.
+        inside = geo.point_in_rect(targets[:, None], self.rects, geo.EPS).any(-1)
+        out |= (targets[:, None] == points[None]).all(-1) & ~inside[:, None]
+        return out
+
+    def is_free(self, points: np.ndarray) -> np.ndarray:
+        """``geometry.points_free(points, rects, ...)``, testing only rectangles whose box holds the point.
+
+        Shapes: points [N, 2] -> [N]
+        """
+        qi, r = self._raw_index.query(np.concatenate([points, points], axis=1))
+        inside = np.zeros(len(points), dtype=bool)
+        inside[qi[geo.point_in_rect(points[qi], self.rects[r], geo.EPS)]] = True
+        return geo.points_free(points, np.zeros((0, 4)), self.width, self.height, self.radius) & ~inside
+
+    def _mutual(self, points: np.ndarray, tr: vis.Traced) -> np.ndarray:
+        """``geometry.mutual_visibility(points, rects)`` from the traced states, ties by the kernel."""
+        n = len(points)
+        i, j = np.minimum(tr.point_target, tr.point), np.maximum(tr.point_target, tr.point)
+        key, inv = vis.unique(i * n + j, inverse=True)
+        seen = np.bincount(inv, weights=tr.point_state == vis.VISIBLE, minlength=len(key)) > 0
+        hidden = np.bincount(inv, weights=tr.point_state == vis.BLOCKED, minlength=len(key)) > 0
+        i, j = key // n, key % n
+        ask = np.flatnonzero(seen == hidden)  # ties only, or the two ends disagree
+        if len(ask):
+            seen[ask] = ~self._segments_hit(points[i[ask]], points[j[ask]])
+        out = np.zeros((n, n), dtype=bool)
+        out[i[seen], j[seen]] = True
+        out |= out.T
+        # A zero-length segment is clear unless its point is inside a rectangle (as the kernel says).
+        out[np.arange(n), np.arange(n)] = ~geo.point_in_rect(points[:, None], self.rects, geo.EPS).any(-1)
+        return out
+
+    def _segments_hit(self, p: np.ndarray, q: np.ndarray) -> np.ndarray:
+        """Whether each segment enters a rectangle, by ``segment_hits_rect`` on bbox candidates."""
+        lo, hi = np.minimum(p, q), np.maximum(p, q)
+        qi, r = self._raw_index.query(np.concatenate([lo, hi], axis=1))
+        rc = self.rects[r]
+        ok = (lo[qi] < rc[:, 2:]).all(-1) & (rc[:, :2] < hi[qi]).all(-1)
+        qi, r = qi[ok], r[ok]
+        hit = np.zeros(len(p), dtype=bool)
+        hit[qi[geo.segment_hits_rect(p[qi], q[qi], self.rects[r])]] = True
+        return hit
+
+    def hull_rects(self, blocks: np.ndarray, target: np.ndarray,
+                   targets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The rectangles meeting some cell's hull with the target, per (block, target) pair.
+
+        Returns:
+            ``count`` [P] and the flat rectangle indices, ascending within each pair.
+        """
+        n_r = max(1, len(self.rects))
+        own, c = vis.expand(self.cell_start[blocks], self.cell_count[blocks])
+        tg = targets[target[own]]
+        lo, hi = np.minimum(self.cells[c, :2], tg), np.maximum(self.cells[c, 2:], tg)
+        qi, r = self._index.query(np.concatenate([lo, hi], axis=1))
+        s = self.shrunk[r]
+        # Bounding boxes first; the exact hull test runs only on the survivors.
+        ok = ((lo[qi, 0] <= s[:, 2]) & (s[:, 0] <= hi[qi, 0]) & (lo[qi, 1] <= s[:, 3]) & (s[:, 1] <= hi[qi, 1]))
+        qi, r = qi[ok], r[ok]
+        hit = geo.cone_hits_rect(self.cells[c[qi]], tg[qi], self.shrunk[r])
+        key = vis.unique(own[qi[hit]] * n_r + r[hit])
+        return np.bincount(key // n_r, minlength=len(blocks)), key % n_r
 
     def rows(self, goal: np.ndarray, goal_dist: np.ndarray, vertices: np.ndarray,
-             goal_class: dict[str, np.ndarray], k: int,
-             vertex_class: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+             goal_class: dict[str, np.ndarray], k: int, vertex_class: dict[str, np.ndarray],
+             vertex_lists: "ListCache") -> dict[str, np.ndarray]:
         """The pruned, ragged target rows of every block for one goal.
 
         Args:
@@ -115,41 +204,52 @@ class BlockVisibility:
             goal_class: ``classify`` output for a batch of goals; target ``k`` is this goal.
             k: index of this goal in ``goal_class``.
             vertex_class: ``classify(vertices)``.
+            vertex_lists: the rectangle lists of ``vertex_class``'s pairs.
 
         Returns:
             ``length`` [B] entries per block; per entry ``target`` (0 is the goal, ``1 + v``
             vertex ``v``; the goal first, then by lower bound) and ``n_rects``; ``rects``
             the flat rectangle indices of all entries in order.
         """
-        n_v = len(vertices)
-        points = np.concatenate([goal[None], vertices])
-        base = np.concatenate([[0.0], goal_dist])  # a non-free goal is NEVER in its status
-        status = np.concatenate([goal_class["status"][:, k:k + 1], vertex_class["status"]], axis=1)
-        lo = self.ij[:, None].astype(np.float64)
-        gap = np.maximum(np.maximum(lo - points[None], points[None] - lo - 1.0), 0.0)
-        far = np.maximum(np.abs(points[None] - lo), np.abs(points[None] - lo - 1.0))
-        lower = np.linalg.norm(gap, axis=-1) + base
-        ok = (status != NEVER) & np.isfinite(base)
-        best = np.where(ok & (status == ALWAYS), np.linalg.norm(far, axis=-1) + base, np.inf).min(1)
-        keep = ok & (lower <= best[:, None] + 1e-9)
-        key = np.where(keep, lower, np.inf)
-        key[:, 0] = np.where(keep[:, 0], -1.0, np.inf)
-        order = np.argsort(key, axis=1, kind="stable")
-        kept = np.take_along_axis(keep, order, 1)
-        b, slot = np.nonzero(kept)
-        target = order[b, slot]
-        # Candidate ranges: the goal's from its own classification, vertices' from theirs.
-        n_g = goal_class["status"].shape[1]
-        is_goal = target == 0
-        g_pair = b * n_g + k
-        v_pair = np.where(is_goal, 0, b * n_v + target - 1)  # any valid index for the goal
-        v_count, v_start = (np.append(vertex_class[n], 0) for n in ("count", "start"))
-        count = np.where(is_goal, goal_class["count"][g_pair], v_count[v_pair])
-        start = np.where(is_goal, goal_class["start"][g_pair] + len(vertex_class["rect"]),
-                         v_start[v_pair])
-        pool = np.concatenate([vertex_class["rect"], goal_class["rect"]])
-        return {"length": kept.sum(1), "target": target, "n_rects": count,
-                "rects": pool[_ranges(start, count)]}
+        n_b = len(self.ij)
+        mine = np.flatnonzero(goal_class["target"] == k)
+        n_g = len(mine)
+        vb, vt = vertex_class["block"], vertex_class["target"]
+        if "gap" not in vertex_class:  # what does not depend on the goal, once per graph
+            vertex_class["gap"], vertex_class["far"] = self._bounds(vb, vertices[vt])
+            vertex_class["runs"] = np.flatnonzero(np.append(True, vb[1:] != vb[:-1])[:len(vb)])
+        gb = goal_class["block"][mine]
+        g_gap, g_far = self._bounds(gb, np.broadcast_to(goal, (n_g, 2)))
+        block = np.concatenate([gb, vb])
+        target = np.concatenate([np.zeros(n_g, np.int64), vt + 1])
+        always = np.concatenate([goal_class["always"][mine], vertex_class["always"]])
+        base_v = goal_dist[vt]
+        base = np.concatenate([np.zeros(n_g), base_v])  # a non-free goal has no pairs
+        lower = np.concatenate([g_gap, vertex_class["gap"] + base_v])
+        ok = np.isfinite(base)
+        # Best upper bound per block over ALWAYS targets: runs of the block-sorted vertex pairs.
+        best = np.full(n_b, np.inf)
+        runs = vertex_class["runs"]
+        if len(runs):
+            upper = np.where(vertex_class["always"] & np.isfinite(base_v), vertex_class["far"] + base_v, np.inf)
+            best[vb[runs]] = np.minimum.reduceat(upper, runs)
+        sure = goal_class["always"][mine]
+        best[gb[sure]] = np.minimum(best[gb[sure]], g_far[sure])
+        keep = np.flatnonzero(ok & (lower <= best[block] + 1e-9))
+        key = np.where(target[keep] == 0, -1.0, lower[keep])
+        keep = keep[np.lexsort((target[keep], key, block[keep]))]
+        # Rectangle lists: the goal's pairs from the hull test, the vertices' from the cache.
+        count = np.zeros(len(keep), np.int64)
+        start = np.zeros(len(keep), np.int64)
+        maybe = ~always[keep]
+        v_at = np.flatnonzero(maybe & (keep >= n_g))
+        count[v_at], start[v_at] = vertex_lists.get(keep[v_at] - n_g)  # may grow the pool
+        g_at = np.flatnonzero(maybe & (keep < n_g))
+        g_count, g_rects = self.hull_rects(block[keep[g_at]], np.zeros(len(g_at), np.int64), goal[None])
+        count[g_at], start[g_at] = g_count, np.cumsum(g_count) - g_count + len(vertex_lists.pool)
+        pool = np.concatenate([vertex_lists.pool, g_rects])
+        return {"length": np.bincount(block[keep], minlength=n_b), "target": target[keep],
+                "n_rects": count, "rects": pool[_ranges(start, count)]}
 
     def pack(self, rows: list[dict[str, np.ndarray]], goals: np.ndarray,
              goal_dist: np.ndarray, vertices: np.ndarray) -> dict[str, torch.Tensor]:
@@ -213,40 +313,148 @@ class BlockVisibility:
         return torch.where(blk >= 0, sd, torch.nan), torch.where(ok[:, None], wp, x)
 
 
-def _shadow(corners: np.ndarray, target: np.ndarray, reach: float, radius: float, near: int = 24):
-    """The union of the shadows the rectangles (given by ``corners``) cast from ``target``.
 
-    A shadow is the hull of a rectangle's corners and of those corners pushed ``reach``
-    away from the target. Only its part within ``radius`` of the target (the map) matters,
-    so a shadow whose in-map part lies inside the union of the ``near`` closest ones is
-    left out: the union over the map is the same set, found with far fewer polygons. The
-    test uses each shadow cut at a reach that still contains that part (its far edges are
-    at least ``reach' * cos(angle / 2)`` from the target, ``angle`` the one it subtends).
+    def _bounds(self, blocks: np.ndarray, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Nearest and farthest distance from each block's square to a point. Shapes: [n], [n, 2] -> 2 x [n]."""
+        lo = self.ij[blocks].astype(np.float64)
+        gap = np.maximum(np.maximum(lo - points, points - lo - 1.0), 0.0)
+        far = np.maximum(np.abs(points - lo), np.abs(points - lo - 1.0))
+        return np.linalg.norm(gap, axis=-1), np.linalg.norm(far, axis=-1)
 
-    Shapes: corners [R, 4, 2], target [2] -> prepared polygon
+
+class ListCache:
+    """The rectangle lists of a classification's pairs, found on first use and kept."""
+
+    def __init__(self, blocks: BlockVisibility, classes: dict[str, np.ndarray], targets: np.ndarray) -> None:
+        self.blocks, self.classes, self.targets = blocks, classes, targets
+        self.count = np.full(len(classes["block"]), -1, dtype=np.int64)
+        self.start = np.zeros(len(classes["block"]), dtype=np.int64)
+        self.pool = np.zeros(0, dtype=np.int64)
+
+    def get(self, pairs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``count`` and ``start`` (into ``pool``) of each pair's list. Shapes: [n] -> [n], [n]."""
+        new = vis.unique(pairs[self.count[pairs] < 0])
+        if len(new):
+            count, rects = self.blocks.hull_rects(self.classes["block"][new], self.classes["target"][new],
+                                                  self.targets)
+            self.count[new] = count
+            self.start[new] = np.cumsum(count) - count + len(self.pool)
+            self.pool = np.concatenate([self.pool, rects])
+        return self.count[pairs], self.start[pairs]
+
+
+def _reaching(squares: np.ndarray, every: np.ndarray, lut: np.ndarray, width: int,
+              height: int) -> tuple[np.ndarray, np.ndarray]:
+    """(free block, rectangle) pairs where the rectangle reaches into the block by more than EPS.
+
+    Shapes: squares [B, 4], every [R, 4] -> [m], [m] sorted by block, then rectangle
     """
-    away = corners - target
-    unit = away / np.linalg.norm(away, axis=-1, keepdims=True)
-    hulls = shapely.convex_hull(shapely.linestrings(np.concatenate([corners, corners + unit * reach], axis=1)))
-    if len(corners) <= near:
-        shadow = shapely.union_all(hulls)
-        shapely.prepare(shadow)
-        return shadow
-    lo, hi = corners[:, 0], corners[:, 3]
-    gap = np.maximum(np.maximum(lo - target, target - hi), 0.0)
-    order = np.argsort((gap ** 2).sum(-1), kind="stable")
-    head, rest = order[:near], order[near:]
-    union = shapely.union_all(hulls[head])
-    shapely.prepare(union)
-    cos = np.einsum("rid,rjd->rij", unit[rest], unit[rest]).min((1, 2))
-    half = np.sqrt(np.clip((1.0 + cos) / 2.0, 0.0, 1.0))
-    cut = np.minimum(reach, 1.01 * radius / np.maximum(half, 1e-12) + 1.0)
-    probe = shapely.convex_hull(shapely.linestrings(
-        np.concatenate([corners[rest], corners[rest] + unit[rest] * cut[:, None, None]], axis=1)))
-    hidden = shapely.covers(union, probe)
-    shadow = shapely.union_all(np.concatenate([[union], hulls[rest[~hidden]]]))
-    shapely.prepare(shadow)
-    return shadow
+    i0 = np.clip(np.floor(every[:, 0]) - 1, 0, width).astype(np.int64)
+    i1 = np.clip(np.ceil(every[:, 2]) + 1, 0, width).astype(np.int64)
+    j0 = np.clip(np.floor(every[:, 1]) - 1, 0, height).astype(np.int64)
+    j1 = np.clip(np.ceil(every[:, 3]) + 1, 0, height).astype(np.int64)
+    r, i = vis.expand(i0, i1 - i0)
+    k, j = vis.expand(j0[r], (j1 - j0)[r])
+    r, i = r[k], i[k]
+    blk = lut[i * height + j]
+    r, blk = r[blk >= 0], blk[blk >= 0]
+    sq, ev = squares[blk], every[r]
+    ok = ((ev[:, :2] + geo.EPS < sq[:, 2:]) & (ev[:, 2:] - geo.EPS > sq[:, :2])).all(-1)
+    r, blk = r[ok], blk[ok]
+    order = np.lexsort((r, blk))
+    return blk[order], r[order]
+
+
+def _pad_pairs(blk: np.ndarray, rect: np.ndarray, n_blocks: int, values: np.ndarray) -> np.ndarray:
+    """Gather ``values[rect]`` per block into rows padded with ``EMPTY_RECT``, in pair order.
+
+    Shapes: blk [m], rect [m] (sorted by block), values [R, 4] -> [B, M, 4]
+    """
+    count = np.bincount(blk, minlength=n_blocks)
+    out = np.tile(np.array(geo.EMPTY_RECT), (n_blocks, max(1, count.max(initial=0)), 1))
+    out[blk, np.arange(len(blk)) - (np.cumsum(count) - count)[blk]] = values[rect]
+    return out
+
+
+def _free_cells(squares: np.ndarray, every: np.ndarray, blk: np.ndarray,
+                rect: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Cut each block's free part (square minus the rectangles reaching in) into cells.
+
+    Cuts run along every rectangle edge inside the square; free grid cells in a column are
+    merged, which leaves one cell for a plain block and at most a few at corners. A block
+    that no rectangle reaches is one cell; the others are done together, padded.
+
+    Shapes: squares [B, 4], every [R, 4], pairs [m] -> cell_block [C], cells [C, 4]
+    """
+    n_b = len(squares)
+    count = np.bincount(blk, minlength=n_b)
+    busy = np.flatnonzero(count)
+    width = max(1, count.max(initial=0))
+    slot = np.arange(len(blk)) - (np.cumsum(count) - count)[blk]
+    rects = np.full((n_b, width, 4), np.nan)
+    rects[blk, slot] = every[rect]
+    rects, sq = rects[busy], squares[busy]
+
+    def cuts(lo, hi, edges):
+        inner = np.where((edges > lo[:, None]) & (edges < hi[:, None]), edges, np.inf)
+        c = np.sort(np.concatenate([lo[:, None], hi[:, None], inner], axis=1), axis=1)
+        c[:, 1:][c[:, 1:] == c[:, :-1]] = np.inf
+        return np.sort(c, axis=1)
+
+    xs = cuts(sq[:, 0], sq[:, 2], rects[:, :, [0, 2]].reshape(len(busy), 2 * width))
+    ys = cuts(sq[:, 1], sq[:, 3], rects[:, :, [1, 3]].reshape(len(busy), 2 * width))
+    mx = (xs[:, :-1] + xs[:, 1:]) / 2
+    my = (ys[:, :-1] + ys[:, 1:]) / 2
+    px, py, box = mx[:, :, None, None], my[:, None, :, None], rects[:, None, None]
+    inside = (px > box[..., 0]) & (px < box[..., 2]) & (py > box[..., 1]) & (py < box[..., 3])
+    free = ~inside.any(-1) & np.isfinite(mx)[:, :, None] & np.isfinite(my)[:, None, :]
+    prev = np.zeros_like(free)
+    prev[:, :, 1:] = free[:, :, :-1]
+    nxt = np.zeros_like(free)
+    nxt[:, :, :-1] = free[:, :, 1:]
+    b, cx, y0 = np.nonzero(free & ~prev)
+    _, _, y1 = np.nonzero(free & ~nxt)
+    cells = np.stack([xs[b, cx], ys[b, y0], xs[b, cx + 1], ys[b, y1 + 1]], axis=1)
+    plain = np.flatnonzero(count == 0)
+    cell_block = np.concatenate([plain, busy[b]])
+    cells = np.concatenate([squares[plain], cells])
+    order = np.argsort(cell_block, kind="stable")
+    return cell_block[order], cells[order]
+
+
+def _pieces(rects: np.ndarray, inner: np.ndarray, width: int, height: int) -> vis.GridCsr:
+    """Per grid block, the positive-area parts of ``rects`` in it, each with the part of ``inner``.
+
+    Shapes: rects [R, 4], inner [R, 4] (inside rects) -> rows [N, 8]
+    """
+    i0 = np.clip(np.floor(rects[:, 0]), 0, width).astype(np.int64)
+    i1 = np.clip(np.ceil(rects[:, 2]), 0, width).astype(np.int64)
+    j0 = np.clip(np.floor(rects[:, 1]), 0, height).astype(np.int64)
+    j1 = np.clip(np.ceil(rects[:, 3]), 0, height).astype(np.int64)
+    r, i = vis.expand(i0, np.maximum(i1 - i0, 0))
+    k, j = vis.expand(j0[r], np.maximum(j1 - j0, 0)[r])
+    r, i = r[k], i[k]
+    lo, hi = np.stack([i, j], axis=1), np.stack([i + 1, j + 1], axis=1)
+    box = np.concatenate([np.maximum(rects[r, :2], lo), np.minimum(rects[r, 2:], hi),
+                          np.maximum(inner[r, :2], lo), np.minimum(inner[r, 2:], hi)], axis=1)
+    ok = (box[:, 2] > box[:, 0]) & (box[:, 3] > box[:, 1])
+    return vis.GridCsr.build(width * height, (i * height + j)[ok], box[ok], r[ok])
+
+
+def _point_csr(points: np.ndarray, width: int, height: int) -> vis.GridCsr:
+    """Per grid block, the points lying in the closed block (a point on an edge is in two)."""
+    own, cand = [], []
+    for di in (0, 1):
+        for dj in (0, 1):
+            i = np.floor(points[:, 0]).astype(np.int64) - di
+            j = np.floor(points[:, 1]).astype(np.int64) - dj
+            x, y = points[:, 0], points[:, 1]
+            ok = ((i >= 0) & (i < width) & (j >= 0) & (j < height)
+                  & (x >= i) & (x <= i + 1) & (y >= j) & (y <= j + 1))
+            own.append(np.flatnonzero(ok))
+            cand.append((i * height + j)[ok])
+    own, cand = np.concatenate(own), np.concatenate(cand)
+    return vis.GridCsr.build(width * height, cand, points[own], own)
 
 
 def _expand(start: torch.Tensor, length: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -263,39 +471,3 @@ def _ranges(start: np.ndarray, count: np.ndarray) -> np.ndarray:
     """numpy twin of ``_expand`` without the owner: ``concat(arange(s, s + c))``. Shapes: [n] -> [S]."""
     offset = np.cumsum(count) - count
     return np.repeat(start - offset, count) + np.arange(count.sum())
-
-
-def _free_cells(square: np.ndarray, rects: np.ndarray) -> list[tuple[float, float, float, float]]:
-    """Cut a block's free part (square minus rectangles) into axis-aligned cells.
-
-    Cuts run along every rectangle edge inside the square; free grid cells in a column are
-    merged, which leaves one cell for a plain block and at most a few at corners.
-
-    Shapes: square [4], rects [R, 4] -> list of (x0, y0, x1, y1)
-    """
-    def cuts(lo: float, hi: float, edges: np.ndarray) -> np.ndarray:
-        return np.array(sorted({lo, hi, *edges[(edges > lo) & (edges < hi)].tolist()}))
-
-    xs = cuts(square[0], square[2], rects[:, [0, 2]].ravel())
-    ys = cuts(square[1], square[3], rects[:, [1, 3]].ravel())
-    cells = []
-    for x0, x1 in zip(xs[:-1], xs[1:]):
-        mid = np.stack([np.full(len(ys) - 1, (x0 + x1) / 2), (ys[:-1] + ys[1:]) / 2], -1)
-        free = ~geo.point_in_rect(mid[:, None], rects, 0.0).any(-1) if len(rects) else np.ones(len(mid), bool)
-        for y0_i in np.flatnonzero(free & ~np.concatenate([[False], free[:-1]])):
-            y1_i = y0_i
-            while y1_i + 1 < len(free) and free[y1_i + 1]:
-                y1_i += 1
-            cells.append((x0, ys[y0_i], x1, ys[y1_i + 1]))
-    return cells
-
-
-def _pad_rows(mask: np.ndarray, values: np.ndarray) -> np.ndarray:
-    """Gather ``values[j]`` for every True ``mask[i, j]`` into rows padded with ``EMPTY_RECT``.
-
-    Shapes: mask [B, R], values [R, 4] -> [B, M, 4]
-    """
-    width = max(1, mask.sum(1).max(initial=0))
-    order = np.argsort(~mask, axis=1, kind="stable")[:, :width]
-    taken = np.take_along_axis(mask, order, 1)
-    return np.where(taken[..., None], values[order], np.array(geo.EMPTY_RECT))

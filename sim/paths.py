@@ -25,6 +25,11 @@ Per free block ``b`` and goal ``g`` it keeps a short list of targets (``g`` itse
 vertices) that can be the argmin for some point of ``b`` (see ``BlockVisibility``); each comes
 with the few rectangles its segment can hit, so a query gathers its block's row and clips
 against those only. Points outside free blocks fall back to the exact dense test.
+
+Building costs what the targets see, not (vertices x blocks x rectangles): the visibility
+graph and the block tables come from one trace of every vertex's view through the block grid
+(``sim.visibility``), and ``D_g`` from one Dijkstra per registered goal; no all-pairs vertex
+distance matrix is kept.
 """
 
 from __future__ import annotations
@@ -32,10 +37,10 @@ from __future__ import annotations
 import numpy as np
 import torch
 from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import shortest_path
+from scipy.sparse.csgraph import dijkstra
 
 from sim import geometry as geo
-from sim.blockvis import BlockVisibility
+from sim.blockvis import BlockVisibility, ListCache
 
 _CHUNK = 1 << 21  # elements per dense intermediate in `distance`; keeps memory ~16 MiB
 
@@ -50,18 +55,17 @@ class VisibilityGraph:
     def __init__(self, width: int, height: int, obstacles: np.ndarray, radius: float) -> None:
         self.width, self.height, self.radius = int(width), int(height), float(radius)
         self.obstacles = obstacles
-        self.rects = geo.config_rects(obstacles, self.width, self.height, self.radius)
-        corners = geo.inflate(obstacles, self.radius)[:, [0, 1, 0, 3, 2, 1, 2, 3]].reshape(-1, 2)
-        keep = geo.points_free(corners, self.rects, self.width, self.height, self.radius)
-        self.vertices: np.ndarray = np.unique(corners[keep], axis=0)
-        vis = geo.mutual_visibility(self.vertices, self.rects)
-        length = np.linalg.norm(self.vertices[:, None] - self.vertices[None, :], axis=-1)
-        # All-pairs distances between vertices; csgraph treats zeros as "no edge", which is
-        # fine because vertices are unique.
-        self.vertex_dist = (shortest_path(csr_matrix(np.where(vis, length, 0.0)), directed=False)
-                            if len(self.vertices) else np.zeros((0, 0)))
         self.blocks = BlockVisibility(self.width, self.height, obstacles, self.radius)
-        self._vertex_class = self.blocks.classify(self.vertices)
+        self.rects = self.blocks.rects
+        corners = geo.inflate(obstacles, self.radius)[:, [0, 1, 0, 3, 2, 1, 2, 3]].reshape(-1, 2)
+        self.vertices: np.ndarray = np.unique(corners[self.blocks.is_free(corners)], axis=0)
+        self._vertex_class = self.blocks.classify(self.vertices, points=self.vertices)
+        vis = self._vertex_class.pop("visible")
+        self._vertex_lists = ListCache(self.blocks, self._vertex_class, self.vertices)
+        # The visibility graph as edges (i, j, |v_i - v_j|), both ways; vertices are unique.
+        i, j = np.nonzero(vis & ~np.eye(len(vis), dtype=bool))
+        length = np.linalg.norm(self.vertices[i] - self.vertices[j], axis=-1)
+        self._edges = (i, j, length)
         self._goal_index: dict[tuple[float, float], int] = {}
         self._goals = np.zeros((0, 2))
         self._goal_dist = np.zeros((0, len(self.vertices)))  # D_g(v), [G, V]
@@ -72,7 +76,7 @@ class VisibilityGraph:
     def build(
         cls, width: int, height: int, obstacles: np.ndarray, radius: float = 0.3
     ) -> "VisibilityGraph":
-        """Build the graph, all-pairs vertex distances and the per-block visibility tables.
+        """Build the visibility graph and the per-block visibility tables.
 
         Args:
             width: map width in blocks.
@@ -111,16 +115,27 @@ class VisibilityGraph:
             out[s:s + step] = np.where(seen, np.linalg.norm(self.vertices[None] - p, axis=-1), np.inf)
         return out
 
-    def _goal_distances(self, goals: np.ndarray) -> np.ndarray:
-        """``D_g(v)`` for every vertex: ``min_w D[v, w] + |w - g|`` over ``w`` seen from ``g``.
+    def _goal_distances(self, goals: np.ndarray, seen: np.ndarray | None = None) -> np.ndarray:
+        """``D_g(v)`` for every vertex: the shortest path ``g -> w -> ... -> v``, ``g`` seeing ``w``.
 
-        Shapes: goals [G, 2] -> [G, V]
+        One Dijkstra per goal over the visibility graph plus the goal's own edges (the goals
+        are extra sources that nothing leads back to). ``seen`` is which vertices each goal
+        sees, if known (``classify(goals, points=vertices)``).
+
+        Shapes: goals [G, 2], seen [G, V] -> [G, V]
         """
-        to_goal = self._dist_to_targets(goals)
-        out = np.empty_like(to_goal)
-        step = max(1, _CHUNK // max(1, len(self.vertices) ** 2))
-        for s in range(0, len(goals), step):
-            out[s:s + step] = (self.vertex_dist[None] + to_goal[s:s + step, None]).min(-1, initial=np.inf)
+        n_v, n_g = len(self.vertices), len(goals)
+        if n_v == 0 or n_g == 0:
+            return np.full((n_g, n_v), np.inf)
+        if seen is None:
+            seen = self.blocks.classify(goals, points=self.vertices)["visible"]
+        gi, w = np.nonzero(seen)
+        i, j, length = self._edges
+        # Stored zeros are edges to csgraph: a goal on a vertex reaches it at distance 0.
+        to_goal = np.linalg.norm(self.vertices[w] - goals[gi], axis=-1)
+        rows, cols = np.concatenate([i, n_v + gi]), np.concatenate([j, w])
+        graph = csr_matrix((np.concatenate([length, to_goal]), (rows, cols)), shape=(n_v + n_g,) * 2)
+        out = dijkstra(graph, directed=True, indices=np.arange(n_v, n_v + n_g))[:, :n_v]
         out[~self.is_free(goals)] = np.inf
         return out
 
@@ -171,12 +186,12 @@ class VisibilityGraph:
         new = [k for k in dict.fromkeys(keys) if k not in self._goal_index]
         if new:
             fresh = np.array(new, dtype=np.float64)
-            dist = self._goal_distances(fresh)
-            goal_class = self.blocks.classify(fresh)
+            goal_class = self.blocks.classify(fresh, points=self.vertices)
+            dist = self._goal_distances(fresh, goal_class.pop("visible"))
             for k, (key, d) in enumerate(zip(new, dist)):
                 self._goal_index[key] = len(self._goal_index)
-                self._goal_rows.append(
-                    self.blocks.rows(fresh[k], d, self.vertices, goal_class, k, self._vertex_class))
+                self._goal_rows.append(self.blocks.rows(fresh[k], d, self.vertices, goal_class, k,
+                                                        self._vertex_class, self._vertex_lists))
             self._goals = np.concatenate([self._goals, fresh])
             self._goal_dist = np.concatenate([self._goal_dist, dist])
             self._tensors = self.blocks.pack(self._goal_rows, self._goals, self._goal_dist, self.vertices)

@@ -11,6 +11,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from sim import geometry as geo
+from sim.blockvis import ALWAYS, MAYBE, NEVER
 from sim.paths import VisibilityGraph
 
 
@@ -256,20 +257,136 @@ def test_mutual_visibility_equals_dense(seed):
     assert np.array_equal(geo.mutual_visibility(pts, rects, near=4, chunk=1 << 12), want)
 
 
-@pytest.mark.parametrize("seed", [None, 0, 1])
-def test_pruned_shadow_covers_the_same_blocks(seed):
-    from sim.blockvis import _SHADOW_EPS, BlockVisibility, _shadow
+class SlowTables:
+    """The per-block tables built the direct way, as before the traced build (``sim.visibility``).
 
-    if seed is None:  # road map: 2x2 buildings, 2-wide roads
-        obstacles = np.array([[x, y, x + 2, y + 2] for x in range(2, 22, 4) for y in range(2, 22, 4)], float)
-    else:
-        obstacles = _many_rect_map(seed)
-    blocks = BlockVisibility(24, 24, obstacles, 0.3)
-    corners = geo.inflate(blocks.rects, -_SHADOW_EPS)[:, [0, 1, 0, 3, 2, 1, 2, 3]].reshape(-1, 4, 2)
-    graph = VisibilityGraph.build(24, 24, obstacles, 0.3)
-    assert len(corners) > 8
-    for t in graph.vertices[::3]:
-        full = shapely.union_all(shapely.convex_hull(shapely.linestrings(np.concatenate(
-            [corners, corners + (corners - t) / np.linalg.norm(corners - t, axis=-1, keepdims=True) * 96.0], 1))))
-        got = shapely.covers(_shadow(corners, t, 96.0, np.sqrt(2) * 24, near=8), blocks.free)
-        assert np.array_equal(got, shapely.covers(full, blocks.free))
+    NEVER: the block's free part (shapely) is covered by the union of the shadows that every
+    rectangle, shrunk by 1e-6, casts from the target. The rectangle list of any other pair:
+    every rectangle (shrunk by EPS) whose box meets a cell's hull box and that
+    ``cone_hits_rect`` says meets the hull, over all rectangles. Rows: the dense per-goal
+    pruning over every (block, target) pair.
+    """
+
+    def __init__(self, blocks, targets: np.ndarray) -> None:
+        self.blocks = blocks
+        squares = np.concatenate([blocks.ij, blocks.ij + 1], axis=1).astype(float)
+        walls = geo.inflate(geo.wall_rects(blocks.width, blocks.height), blocks.radius)
+        every = np.concatenate([blocks.rects, walls])
+        free = shapely.difference(shapely.box(*squares.T), shapely.union_all(shapely.box(*every.T)))
+        free_t = geo.points_free(targets, blocks.rects, blocks.width, blocks.height, blocks.radius)
+        never = shapely.is_empty(free)[:, None] | ~free_t[None]
+        corners = geo.inflate(blocks.rects, -1e-6)[:, [0, 1, 0, 3, 2, 1, 2, 3]].reshape(-1, 4, 2)
+        reach = 4.0 * (blocks.width + blocks.height)
+        for t in np.flatnonzero(free_t) if len(corners) else []:
+            unit = (corners - targets[t]) / np.linalg.norm(corners - targets[t], axis=-1, keepdims=True)
+            shadow = shapely.union_all(shapely.convex_hull(shapely.linestrings(
+                np.concatenate([corners, corners + unit * reach], axis=1))))
+            never[shapely.covers(shadow, free), t] = True
+        shrunk = geo.inflate(blocks.rects, -geo.EPS)
+        self.lists = {}
+        for b, t in zip(*np.nonzero(~never)):
+            found = set()
+            for c in np.flatnonzero(blocks.cell_block == b):
+                lo = np.minimum(blocks.cells[c, :2], targets[t])
+                hi = np.maximum(blocks.cells[c, 2:], targets[t])
+                near = np.flatnonzero((lo <= shrunk[:, 2:]).all(-1) & (shrunk[:, :2] <= hi).all(-1))
+                hit = geo.cone_hits_rect(blocks.cells[c][None], targets[t][None], shrunk[near])
+                found.update(near[hit].tolist())
+            self.lists[b, t] = sorted(found)
+        self.status = np.where(never, NEVER, MAYBE).astype(np.int8)
+        for (b, t), rects in self.lists.items():
+            self.status[b, t] = MAYBE if rects else ALWAYS
+
+    def rows(self, goal, goal_dist, vertices, goal_tables: "SlowTables") -> dict[str, np.ndarray]:
+        """One goal's rows: every (block, target) pair bounded, pruned and sorted densely."""
+        points = np.concatenate([goal[None], vertices])
+        base = np.concatenate([[0.0], goal_dist])
+        status = np.concatenate([goal_tables.status, self.status], axis=1)
+        lo = self.blocks.ij[:, None].astype(np.float64)
+        gap = np.maximum(np.maximum(lo - points[None], points[None] - lo - 1.0), 0.0)
+        far = np.maximum(np.abs(points[None] - lo), np.abs(points[None] - lo - 1.0))
+        lower = np.linalg.norm(gap, axis=-1) + base
+        ok = (status != NEVER) & np.isfinite(base)
+        best = np.where(ok & (status == ALWAYS), np.linalg.norm(far, axis=-1) + base, np.inf).min(1)
+        keep = ok & (lower <= best[:, None] + 1e-9)
+        key = np.where(keep, lower, np.inf)
+        key[:, 0] = np.where(keep[:, 0], -1.0, np.inf)
+        order = np.argsort(key, axis=1, kind="stable")
+        b, slot = np.nonzero(np.take_along_axis(keep, order, 1))
+        target = order[b, slot]
+        lists = [goal_tables.lists.get((bb, 0), []) if tt == 0 else self.lists.get((bb, tt - 1), [])
+                 for bb, tt in zip(b, target)]
+        return {"length": np.bincount(b, minlength=len(lo)), "target": target,
+                "n_rects": np.array([len(x) for x in lists], dtype=np.int64),
+                "rects": np.array([r for x in lists for r in x], dtype=np.int64)}
+
+
+def _road_map(side: int) -> np.ndarray:
+    return np.array([[x, y, x + 2, y + 2] for x in range(2, side - 3, 4) for y in range(2, side - 3, 4)], float)
+
+
+TABLE_MAPS = {
+    "touching_buildings": (12, np.array(MAPS["touching_buildings"][2], float)),
+    "touching_boundary": (12, np.array(MAPS["touching_boundary"][2], float)),
+    "manhattan": (17, np.array(MAPS["manhattan"][2], float)),
+    "roads": (16, _road_map(16)),
+    "many_rects_0": (24, _many_rect_map(0)),
+    "many_rects_1": (24, _many_rect_map(1)),
+}
+
+
+@pytest.mark.parametrize("name", list(TABLE_MAPS))
+@pytest.mark.parametrize("table_radius", [0.3, 0.0, 0.5])
+def test_traced_tables_equal_the_direct_ones(name, table_radius):
+    """Status, rectangle lists, visibility graph and goal rows all equal the direct build's."""
+    size, obstacles = TABLE_MAPS[name]
+    graph = VisibilityGraph.build(size, size, obstacles, table_radius)
+    slow = SlowTables(graph.blocks, graph.vertices)
+    cls = graph._vertex_class
+    status = np.zeros_like(slow.status)
+    status[cls["block"], cls["target"]] = np.where(cls["always"], ALWAYS, MAYBE)
+    assert np.array_equal(status, slow.status)
+    count, start = graph._vertex_lists.get(np.arange(len(cls["block"])))
+    for b, t, c, s in zip(cls["block"], cls["target"], count, start):
+        assert graph._vertex_lists.pool[s:s + c].tolist() == slow.lists[b, t]
+    vis = np.zeros((len(graph.vertices),) * 2, dtype=bool)
+    i, j, _ = graph._edges
+    vis[i, j] = True
+    want = geo.mutual_visibility(graph.vertices, graph.rects)
+    assert np.array_equal(vis | np.eye(len(vis), dtype=bool), want | np.eye(len(vis), dtype=bool))
+    rng = np.random.default_rng(len(name))
+    goals = rng.uniform(0, size, (3, 2))
+    graph.add_goals(goals)
+    goal_class = graph.blocks.classify(goals)
+    slow_goals = SlowTables(graph.blocks, goals)
+    for k, goal in enumerate(goals):
+        dist = graph._goal_distances(goal[None])[0]
+        got = graph.blocks.rows(goal, dist, graph.vertices, goal_class, k, cls, graph._vertex_lists)
+        want = slow.rows(goal, dist, graph.vertices, _one_goal(slow_goals, k))
+        for key in ("length", "target", "n_rects", "rects"):
+            assert np.array_equal(got[key], want[key]), key
+
+
+def _one_goal(tables: "SlowTables", k: int) -> "SlowTables":
+    """The tables of goal ``k`` alone, as target 0."""
+    one = object.__new__(SlowTables)
+    one.blocks, one.status = tables.blocks, tables.status[:, k:k + 1]
+    one.lists = {(b, 0): v for (b, t), v in tables.lists.items() if t == k}
+    return one
+
+
+def test_goal_distances_equal_all_pairs_dijkstra():
+    """Per-goal Dijkstra equals the old all-pairs vertex distances combined with the goal's view."""
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import shortest_path
+
+    size, obstacles = TABLE_MAPS["many_rects_0"]
+    graph = VisibilityGraph.build(size, size, obstacles, 0.3)
+    vis = geo.mutual_visibility(graph.vertices, graph.rects)
+    length = np.linalg.norm(graph.vertices[:, None] - graph.vertices[None], axis=-1)
+    all_pairs = shortest_path(csr_matrix(np.where(vis, length, 0.0)), directed=False)
+    goals = np.random.default_rng(2).uniform(0, size, (20, 2))
+    to_goal = graph._dist_to_targets(goals)
+    want = (all_pairs[None] + to_goal[:, None]).min(-1)
+    want[~graph.is_free(goals)] = np.inf
+    np.testing.assert_allclose(graph._goal_distances(goals), want, rtol=1e-12)

@@ -28,6 +28,7 @@ run: $(STAMP)
 	$(BIN)/traffic-rules simulate scenarios/test/test-000.json --policy baseline --runs 3
 	$(BIN)/traffic-rules simulate scenarios/test/test-000.json --policy expert --runs 3
 	$(BIN)/traffic-rules simulate scenarios/test/test-000.json --policy il=models/il --runs 3
+	$(BIN)/traffic-rules simulate scenarios/test/test-000.json --policy rl=models/rl --runs 3
 
 serve: $(STAMP)
 	$(BIN)/traffic-rules serve

@@ -223,7 +223,7 @@ class StateRecorder:
         return Samples.cat(self._parts)
 
 
-def _with_horizon(scenario: Scenario, horizon: int | None) -> Scenario:
+def with_horizon(scenario: Scenario, horizon: int | None) -> Scenario:
     return scenario if horizon is None else scenario.model_copy(update={"horizon": horizon})
 
 
@@ -239,7 +239,7 @@ def collect(scenario: Scenario, policy_for: Callable[[World, ExpertPolicy], Call
     Returns:
         The labelled samples, the episode's metrics and the world it ran in.
     """
-    scenario = _with_horizon(scenario, horizon)
+    scenario = with_horizon(scenario, horizon)
     world = World.for_scenario(scenario)
     expert = ExpertPolicy(world)
     recorder = StateRecorder(world, expert, every)

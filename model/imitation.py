@@ -49,6 +49,7 @@ from model.policy import LearnedPolicy
 from model.weights import ModelMeta, save
 from sim.blocks import BlockGrid
 from sim.maps import Scenario
+from sim.metrics import validation_scores
 from sim.rules import BaselinePolicy
 
 
@@ -237,34 +238,15 @@ def validate(net: GRNN, scenarios: Sequence[Scenario], config: DaggerConfig,
     seeds = [config.validation_seed + k for k in range(config.validation_runs)]
     factories = {"learned": lambda w, e: LearnedPolicy(w, net), "expert": lambda w, e: e,
                  "baseline": lambda w, e: BaselinePolicy(w)}
-    r0, rinf, delivered, stuck, collisions, errors = [], [], [], [], 0, []
+    metrics, errors = [], []
     for scenario in scenarios:
         samples, result, world = collect(scenario, factories[policy], seeds, config.sample_every, config.horizon)
-        for m in result.metrics:
-            r0.append(m.R0)
-            rinf.append(m.Rinf)
-            delivered.append(m.delivered)
-            stuck.append(m.stuck)
-            collisions += m.collisions
+        metrics += result.metrics
         if policy == "learned" and len(samples):
             with torch.no_grad():
                 errors.append(squared_error(net, world.grid, samples, world.v_max))
     loss = float(torch.cat(errors).mean()) if errors else float("nan")
-    (r0_mean, r0_std), (rinf_mean, rinf_std) = _mean_std(r0), _mean_std(rinf)
-    return {"R0": r0_mean, "Rinf": rinf_mean, "R0_std": r0_std, "Rinf_std": rinf_std,
-            "nonfinite": sum(not np.isfinite(v) for v in rinf), "delivered": float(np.mean(delivered)),
-            "stuck": float(np.mean(stuck)), "collisions": int(collisions), "val_loss": loss}
-
-
-def _mean_std(values: Sequence[float]) -> tuple[float, float]:
-    """Over the episodes with a finite score, NaN if none.
-
-    R is NaN when no agent was eligible, and −inf when an agent ends where ``SD`` is infinite
-    (seen on rl_train maps, for the expert too); one such episode would make the mean −inf, so
-    they are left out here and counted in the report's ``nonfinite``.
-    """
-    a = np.asarray([v for v in values if np.isfinite(v)], dtype=np.float64)
-    return (float(a.mean()), float(a.std())) if len(a) else (float("nan"), float("nan"))
+    return {**validation_scores(metrics), "val_loss": loss}
 
 
 def _agent_params(scenarios: Sequence[Scenario]) -> tuple[float, float]:

@@ -40,14 +40,14 @@ from typing import Protocol
 import numpy as np
 import torch
 
-from model.dataset import CHECKPOINT_DIR, atomic_write, read_checkpoint, write_checkpoint
+from model.dataset import CHECKPOINT_DIR, atomic_write, read_checkpoint, with_horizon, write_checkpoint
 from model.es import ESConfig, ESState, ask, from_state_dict, init_state, lr_at, state_dict, tell
 from model.grnn import GRNN, GRNNConfig, fill_parameters, parameter_vector
 from model.policy import LearnedPolicy
 from model.weights import ModelMeta, save
 from sim.episode import EpisodeConfig, rollout
 from sim.maps import Scenario
-from sim.metrics import soft_min
+from sim.metrics import soft_min, validation_scores
 from sim.rules import BaselinePolicy, ExpertPolicy
 from sim.world import World
 
@@ -125,10 +125,6 @@ def job_for(config: RLConfig, iteration: int, n_scenarios: int, alpha: float) ->
     return Job(iteration, int(rng.integers(n_scenarios)), int(rng.integers(2**31 - 1)), alpha)
 
 
-def with_horizon(scenario: Scenario, horizon: int | None) -> Scenario:
-    return scenario if horizon is None else scenario.model_copy(update={"horizon": horizon})
-
-
 def reward(agent_f: np.ndarray, alpha: float) -> float:
     """``R_α`` of one episode; :data:`WORST` where it is not finite."""
     r = float(soft_min(torch.as_tensor(agent_f, dtype=torch.float64), alpha))
@@ -142,8 +138,8 @@ class Evaluator(Protocol):
         """Returns ``(fitness [B] float64, stats)``; ``stats`` has means of R_0 / R_∞ over B."""
         ...
 
-    def tell(self, state: ESState, fitness: torch.Tensor, eps: torch.Tensor) -> None:
-        """Observe the step the driver took (replicas update themselves; no-op in process)."""
+    def tell(self, state: ESState, fitness: torch.Tensor) -> None:
+        """Observe the step the driver took from ``state`` (replicas update themselves; no-op in process)."""
         ...
 
 
@@ -176,12 +172,6 @@ def population_fitness(net: GRNN, world: World, scenario: Scenario, candidates: 
     return fitness, result.metrics
 
 
-def population_stats(metrics: Sequence) -> dict:
-    """Means of R_0 / R_∞ over the population's (finite) episodes, and their collisions."""
-    return {"R0": _finite_mean([m.R0 for m in metrics]), "Rinf": _finite_mean([m.Rinf for m in metrics]),
-            "collisions": sum(m.collisions for m in metrics)}
-
-
 class InProcessEvaluator:
     """The default backend: the whole population as one batched simulation in this process."""
 
@@ -194,20 +184,10 @@ class InProcessEvaluator:
         _, candidates = ask(state, self.config.es)
         fitness, metrics = population_fitness(self.net, self.worlds[job.scenario], self.scenarios[job.scenario],
                                               candidates, job.seed, job.alpha)
-        return fitness, population_stats(metrics)
+        return fitness, validation_scores(metrics)
 
-    def tell(self, state: ESState, fitness: torch.Tensor, eps: torch.Tensor) -> None:
+    def tell(self, state: ESState, fitness: torch.Tensor) -> None:
         pass
-
-
-def _finite_mean(values: Sequence[float]) -> float:
-    a = np.asarray([v for v in values if np.isfinite(v)], dtype=np.float64)
-    return float(a.mean()) if len(a) else float("nan")
-
-
-def _finite_std(values: Sequence[float]) -> float:
-    a = np.asarray([v for v in values if np.isfinite(v)], dtype=np.float64)
-    return float(a.std()) if len(a) else float("nan")
 
 
 # --- warm start ------------------------------------------------------------------------------
@@ -276,25 +256,18 @@ def validate(net: GRNN, theta: torch.Tensor | None, scenarios: Sequence[Scenario
              config: RLConfig, policy: str = "learned") -> dict:
     """R_0 / R_∞ (means and stds over scenarios × runs, finite episodes) of θ, or a reference."""
     seeds = [config.validation_seed + k for k in range(config.validation_runs)]
-    r0, rinf, delivered, stuck, collisions = [], [], [], [], 0
+    if policy == "learned":
+        probe = GRNN(net.config)
+        fill_parameters(probe, theta)
+    metrics = []
     for i, scenario in enumerate(scenarios):
         world = worlds[i]
         if policy == "learned":
-            probe = GRNN(net.config)
-            fill_parameters(probe, theta)
             pi = LearnedPolicy(world, probe)
         else:
             pi = BaselinePolicy(world) if policy == "baseline" else ExpertPolicy(world)
-        result = rollout(world, with_horizon(scenario, config.horizon), pi, seeds)
-        for m in result.metrics:
-            r0.append(m.R0)
-            rinf.append(m.Rinf)
-            delivered.append(m.delivered)
-            stuck.append(m.stuck)
-            collisions += m.collisions
-    return {"R0": _finite_mean(r0), "Rinf": _finite_mean(rinf), "R0_std": _finite_std(r0),
-            "Rinf_std": _finite_std(rinf), "delivered": float(np.mean(delivered)), "stuck": float(np.mean(stuck)),
-            "collisions": int(collisions), "nonfinite": sum(not np.isfinite(v) for v in rinf)}
+        metrics += rollout(world, with_horizon(scenario, config.horizon), pi, seeds).metrics
+    return validation_scores(metrics)
 
 
 def initial_state(net: GRNN, train_scenarios: Sequence[Scenario], config: RLConfig) -> RLState:
@@ -312,7 +285,7 @@ def run_iteration(state: RLState, evaluator: Evaluator, n_scenarios: int, config
     fitness, stats = evaluator(es, job)
     eps, _ = ask(es, config.es)
     state.es = tell(es, config.es, eps, fitness)
-    evaluator.tell(es, fitness, eps)
+    evaluator.tell(es, fitness)
     finite = fitness[fitness > WORST / 2]
     report = {"iteration": es.iteration, "scenario": job.scenario, "seed": job.seed, "alpha": es.alpha,
               "lr": lr_at(config.es, es.iteration), "reward_mean": float(finite.mean()) if len(finite) else float("nan"),

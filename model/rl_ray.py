@@ -18,8 +18,10 @@ import torch
 
 from model.es import ESState, ask, from_state_dict, state_dict, tell
 from model.grnn import GRNN, GRNNConfig
-from model.rl import Job, RLConfig, Worlds, population_fitness, population_stats, with_horizon
+from model.dataset import with_horizon
+from model.rl import Job, RLConfig, Worlds, population_fitness
 from sim.maps import Scenario, parse_scenario
+from sim.metrics import validation_scores
 
 
 class _Worker:
@@ -89,9 +91,9 @@ class RayEvaluator:
         parts = ray.get([a.evaluate.remote(job_t, share) for a, share in zip(self.actors, self.shares)])
         fitness = torch.cat([f for f, _ in parts])
         metrics = [m for _, ms in parts for m in ms]
-        return fitness, population_stats(metrics)
+        return fitness, validation_scores(metrics)
 
-    def tell(self, state: ESState, fitness: torch.Tensor, eps: torch.Tensor) -> None:
+    def tell(self, state: ESState, fitness: torch.Tensor) -> None:
         iterations = self._ray.get([a.tell.remote(fitness) for a in self.actors])
         if any(i != state.iteration + 1 for i in iterations):
             raise RuntimeError(f"replicas at iterations {iterations}, driver at {state.iteration + 1}")

@@ -283,6 +283,27 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _training_sets(args: argparse.Namespace, apart: bool):
+    """``(train, validation)`` scenarios of a training command, or None after printing why not.
+
+    The test set is never a validation set; with ``apart`` the validation folder must not be the
+    training folder either (RL validates on another set than it trains on).
+    """
+    if "scenarios/test" in Path(args.validation).resolve().as_posix():
+        print(f"error {args.validation}: the test set must stay unseen; validate on another set", file=sys.stderr)
+        return None
+    if apart and Path(args.validation).resolve() == Path(args.scenarios).resolve():
+        print(f"error {args.validation}: validation scenarios must be kept apart from the training set",
+              file=sys.stderr)
+        return None
+    train_set = [_scenario_or_exit(str(f)) for f in _files([args.scenarios])]
+    validation = [_scenario_or_exit(str(f)) for f in _files([args.validation])][:args.validation_count]
+    if not train_set or not validation:
+        print("error: no training or validation scenarios found", file=sys.stderr)
+        return None
+    return train_set, validation
+
+
 def cmd_train_il(args: argparse.Namespace) -> int:
     import torch
     from tqdm import tqdm
@@ -313,14 +334,10 @@ def cmd_train_il(args: argparse.Namespace) -> int:
     else:
         config = DaggerConfig(**given)
         state = initial_state(config)
-    if "scenarios/test" in Path(args.validation).resolve().as_posix():
-        print(f"error {args.validation}: the test set must stay unseen; validate on rl_train maps", file=sys.stderr)
+    sets = _training_sets(args, apart=False)
+    if sets is None:
         return EXIT_INVALID
-    train_set = [_scenario_or_exit(str(f)) for f in _files([args.scenarios])]
-    validation = [_scenario_or_exit(str(f)) for f in _files([args.validation])][:args.validation_count]
-    if not train_set or not validation:
-        print("error: no training or validation scenarios found", file=sys.stderr)
-        return EXIT_INVALID
+    train_set, validation = sets
     agent = train_set[0].agent
 
     bar = tqdm(total=config.rounds, initial=state.round, desc="DAgger", unit="round", dynamic_ncols=True)
@@ -448,13 +465,10 @@ def cmd_train_rl(args: argparse.Namespace) -> int:
     torch.set_num_threads(args.threads)
     out = Path(args.out)
     checkpoint = out / CHECKPOINT_DIR
-    if "scenarios/test" in Path(args.validation).resolve().as_posix():
-        print(f"error {args.validation}: the test set must stay unseen; validate on another set", file=sys.stderr)
+    sets = _training_sets(args, apart=True)
+    if sets is None:
         return EXIT_INVALID
-    if Path(args.validation).resolve() == Path(args.scenarios).resolve():
-        print(f"error {args.validation}: validation scenarios must be kept apart from the training set",
-              file=sys.stderr)
-        return EXIT_INVALID
+    train_set, validation = sets
     state, init_net = None, None
     if args.resume and (checkpoint / "latest.json").exists():
         state, config, architecture = load_checkpoint(checkpoint)
@@ -492,11 +506,6 @@ def cmd_train_rl(args: argparse.Namespace) -> int:
         if init == "random":
             torch.manual_seed(config.seed)
         net = init_net if init_net is not None else GRNN()
-    train_set = [_scenario_or_exit(str(f)) for f in _files([args.scenarios])]
-    validation = [_scenario_or_exit(str(f)) for f in _files([args.validation])][:args.validation_count]
-    if not train_set or not validation:
-        print("error: no training or validation scenarios found", file=sys.stderr)
-        return EXIT_INVALID
     agent = train_set[0].agent
     evaluator = None
     if args.backend == "ray":

@@ -9,7 +9,10 @@ their free-flow trip (DESIGN §8's answer to "agents born too late to arrive").
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
+
+import numpy as np
 
 import torch
 
@@ -74,3 +77,22 @@ class EpisodeMetrics:
 
     def as_dict(self) -> dict:
         return dict(self.__dict__)
+
+
+def _finite_mean_std(values: Sequence[float]) -> tuple[float, float]:
+    a = np.asarray([v for v in values if np.isfinite(v)], dtype=np.float64)
+    return (float(a.mean()), float(a.std())) if len(a) else (math.nan, math.nan)
+
+
+def validation_scores(metrics: Sequence[EpisodeMetrics]) -> dict:
+    """Means (and stds) over episodes, as the training loops' validation reports them.
+
+    R is NaN when no agent was eligible, and −inf when an agent ends where ``SD`` is infinite
+    (seen on rl_train maps, for the expert too); one such episode would make the mean −inf, so
+    R means and stds are over the finite episodes and ``nonfinite`` counts the others.
+    """
+    (r0, r0_std), (rinf, rinf_std) = _finite_mean_std([m.R0 for m in metrics]), _finite_mean_std([m.Rinf for m in metrics])
+    return {"R0": r0, "Rinf": rinf, "R0_std": r0_std, "Rinf_std": rinf_std,
+            "nonfinite": sum(not np.isfinite(m.Rinf) for m in metrics),
+            "delivered": float(np.mean([m.delivered for m in metrics])),
+            "stuck": float(np.mean([m.stuck for m in metrics])), "collisions": int(sum(m.collisions for m in metrics))}

@@ -1,7 +1,5 @@
 """The viser viewer, server side: scene state follows the episode, GUI controls drive it; one browser smoke test."""
 
-import socket
-import threading
 import time
 from pathlib import Path
 
@@ -16,6 +14,7 @@ from model.weights import load as load_model  # noqa: E402
 from server.viewer import MAX_STEPS_PER_FRAME, Viewer, grid_segments, obstacle_mesh  # noqa: E402
 from sim.maps import parse_scenario  # noqa: E402
 from sim.rules import BaselinePolicy, ExpertPolicy  # noqa: E402
+from tests.support import free_port, service_in_thread  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 CHROMIUM = Path("/usr/bin/chromium")
@@ -29,19 +28,13 @@ STREET = {
 }
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 def _broken(world):
     raise ValueError("this policy cannot be bound")
 
 
 @pytest.fixture
 def viewer():
-    server = viser.ViserServer(host="127.0.0.1", port=_free_port(), verbose=False)
+    server = viser.ViserServer(host="127.0.0.1", port=free_port(), verbose=False)
     scenarios = {"test/test-000": ROOT / "scenarios/test/test-000.json", "street": parse_scenario(STREET)}
     policies = {"baseline": BaselinePolicy, "expert": ExpertPolicy, "broken": _broken}
     v = Viewer(server, scenarios, policies, scenario="test/test-000", policy="baseline")
@@ -171,8 +164,6 @@ def test_view_command_offers_scenarios_rules_and_shipped_models(monkeypatch):
 
 def test_service_policies_answer_like_the_local_model(tmp_path, monkeypatch):
     """End to end against the real service: its models join the dropdown; binding one uploads the map."""
-    uvicorn = pytest.importorskip("uvicorn")
-    from server.app import create_app
     from server.client import ServiceClient, service_policies
     from server.settings import Settings
     from sim.maps import load
@@ -180,16 +171,8 @@ def test_service_policies_answer_like_the_local_model(tmp_path, monkeypatch):
 
     settings = Settings(data_dir=tmp_path / "data", api_token="t0k", shipped_models_dir=ROOT / "models",
                         default_model="il", scenarios_root=tmp_path)
-    port = _free_port()
-    service = uvicorn.Server(uvicorn.Config(create_app(settings), host="127.0.0.1", port=port, log_level="warning"))
-    thread = threading.Thread(target=service.run, daemon=True)
-    thread.start()
-    deadline = time.monotonic() + 30
-    while not service.started:
-        assert thread.is_alive() and time.monotonic() < deadline, "the service did not start"
-        time.sleep(0.05)
-    try:
-        client = ServiceClient(f"http://127.0.0.1:{port}", token="t0k")
+    with service_in_thread(settings) as url:
+        client = ServiceClient(url, token="t0k")
         policies = service_policies(client)
         assert "service:il" in policies
         spec = load(ROOT / "scenarios/test/test-003.json")
@@ -208,15 +191,12 @@ def test_service_policies_answer_like_the_local_model(tmp_path, monkeypatch):
         torch.testing.assert_close(served(pos, gid), local(pos, gid), atol=1e-6, rtol=0)
         with pytest.raises(ValueError, match="answers only on its own map"):
             seen["policies"][seen["policy"]](World.for_scenario(parse_scenario(STREET)))
-    finally:
-        service.should_exit = True
-        thread.join(10)
 
 
 @pytest.mark.skipif(not CHROMIUM.exists(), reason=f"no {CHROMIUM} (Debian: apt-get install chromium)")
 def test_browser_shows_the_scene_and_saves_a_screenshot(screenshot_dir):
     sync_api = pytest.importorskip("playwright.sync_api", reason="playwright is not installed")
-    server = viser.ViserServer(host="127.0.0.1", port=_free_port(), verbose=False)
+    server = viser.ViserServer(host="127.0.0.1", port=free_port(), verbose=False)
     net, _ = load_model(ROOT / "models/il")
     v = Viewer(server, {"test/test-016": ROOT / "scenarios/test/test-016.json"},
                {"baseline": BaselinePolicy, "il": lambda world: LearnedPolicy(world, net)},

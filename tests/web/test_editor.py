@@ -5,16 +5,13 @@ centres at; what the canvas shows is read from the page's ``window.editorState()
 """
 
 import json
-import socket
-import threading
 import time
 from pathlib import Path
 
 import pytest
-import uvicorn
 
-from server.app import create_app
 from server.settings import Settings
+from tests.support import service_in_thread
 
 sync_api = pytest.importorskip("playwright.sync_api", reason="playwright is not installed (pip install -e '.[test]')")
 
@@ -28,29 +25,14 @@ pytestmark = pytest.mark.skipif(not CHROMIUM.exists(),
                                 reason=f"no {CHROMIUM} (Debian: apt-get install chromium; `make test` installs it)")
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 @pytest.fixture(scope="module")
 def base_url(tmp_path_factory):
     """The service with the shipped model, on a free loopback port, in a thread of this process."""
     tmp = tmp_path_factory.mktemp("editor")
     settings = Settings(data_dir=tmp / "data", api_token=TOKEN, shipped_models_dir=ROOT / "models",
                         default_model="il", scenarios_root=tmp)
-    port = _free_port()
-    server = uvicorn.Server(uvicorn.Config(create_app(settings), host="127.0.0.1", port=port, log_level="warning"))
-    thread = threading.Thread(target=server.run, daemon=True)
-    thread.start()
-    deadline = time.monotonic() + 30
-    while not server.started:
-        assert thread.is_alive() and time.monotonic() < deadline, "the service did not start"
-        time.sleep(0.05)
-    yield f"http://127.0.0.1:{port}"
-    server.should_exit = True
-    thread.join(10)
+    with service_in_thread(settings) as url:
+        yield url
 
 
 @pytest.fixture(scope="module")

@@ -18,6 +18,7 @@ import numpy as np
 import torch
 
 from sim.crowd import CrowdState, NavigatorConfig, Simulator
+from sim.kernels import episode as episode_kernels
 from sim.maps import Scenario
 from sim.metrics import EpisodeMetrics, eligible, fraction_of_travel, soft_min
 from sim.world import World
@@ -93,19 +94,13 @@ def _separation(pos: torch.Tensor, alive: torch.Tensor, limit: float) -> tuple[t
     """Smallest distance between two alive agents, and the number of pairs closer than ``limit``.
 
     An independent check of the navigator's guarantee, kept in the loop so that every metric
-    report carries it: every pair, by brute force. Dead slots are parked far apart instead of
-    masked (a masked select costs more than the distances on CPU).
+    report carries it: every pair, by brute force, in a compiled loop (``sim.kernels.episode``).
 
     Shapes:
         pos: [E, N, 2], alive: [E, N] -> [E], [E]
     """
-    n = pos.shape[1]
-    with torch.inference_mode():  # nothing here needs autograd's bookkeeping
-        park = torch.arange(n, dtype=pos.dtype).unsqueeze(1) * torch.tensor([-1e6, 1e6], dtype=pos.dtype) - 1e6
-        q = torch.where(alive.unsqueeze(-1), pos, park)
-        d = torch.cdist(q, q)
-        d.diagonal(dim1=1, dim2=2).fill_(torch.inf)
-        return d.amin((1, 2)).clone(), ((d < limit).sum((1, 2)) // 2).clone()
+    best, close = episode_kernels.separation(pos.detach().numpy(), alive.numpy(), float(limit))
+    return torch.from_numpy(best), torch.from_numpy(close)
 
 
 def _spawners(pos: torch.Tensor, alive: torch.Tensor, spots: torch.Tensor, allowed: torch.Tensor,

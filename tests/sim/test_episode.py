@@ -3,7 +3,7 @@
 import numpy as np
 import torch
 
-from sim.episode import EpisodeConfig, rollout
+from sim.episode import EpisodeConfig, _separation, rollout
 from sim.maps import parse_scenario
 from sim.rules import BaselinePolicy, ExpertPolicy
 from sim.world import World
@@ -82,3 +82,19 @@ def test_on_step_hook_sees_every_step():
             on_step=lambda pos, gid, alive: seen.append(int(alive.sum())))
     assert len(seen) == STREET["horizon"] and max(seen) <= STREET["max_agents"]
     assert torch.is_tensor(world.goals)
+
+
+def test_separation_counts_close_pairs_of_alive_agents_only():
+    # The collision check must see an overlap the navigator never makes: planted by hand here.
+    gen = torch.Generator().manual_seed(3)
+    pos = torch.rand((3, 7, 2), generator=gen, dtype=torch.float64) * 4
+    alive = torch.rand((3, 7), generator=gen) < 0.7
+    alive[2] = False
+    alive[2, 0] = True  # one alive agent: no pair at all
+    best, close = _separation(pos, alive, 0.9)
+    for e in range(3):
+        q = pos[e][alive[e]]
+        d = torch.cdist(q, q, compute_mode="donot_use_mm_for_euclid_dist")
+        d = d[torch.triu(torch.ones_like(d, dtype=torch.bool), 1)]
+        assert best[e] == (d.min() if len(d) else torch.inf)
+        assert close[e] == int((d < 0.9).sum())

@@ -103,30 +103,6 @@ def _separation(pos: torch.Tensor, alive: torch.Tensor, limit: float) -> tuple[t
     return torch.from_numpy(best), torch.from_numpy(close)
 
 
-def _spawners(pos: torch.Tensor, alive: torch.Tensor, spots: torch.Tensor, allowed: torch.Tensor,
-              clash: torch.Tensor | None, limit: float) -> torch.Tensor:
-    """Which of a step's candidate spawns happen, candidates ranked in each environment's order.
-
-    The result is exactly that of trying the candidates one by one: a spot must be ``limit``
-    clear of every alive agent and of every earlier candidate that spawned (``clash``, None
-    when no two spots of this step are that close), and spawns stop when the slots run out.
-
-    Shapes:
-        pos: [E, N, 2], alive: [E, N], spots: [E, G, 2], allowed: [E, G], clash: [E, G, G]
-        (``clash[e, k, k']``: spot k is too close to an earlier spot k') -> [E, G] bool
-    """
-    dx = pos[..., 0].unsqueeze(1) - spots[..., 0].unsqueeze(2)  # [E, G, N]
-    dy = pos[..., 1].unsqueeze(1) - spots[..., 1].unsqueeze(2)
-    ok = allowed & ~(((dx * dx + dy * dy).sqrt() < limit) & alive.unsqueeze(1)).any(2)
-    if clash is not None:
-        for k in range(1, ok.shape[1]):
-            ok[:, k] &= ~(clash[:, k, :k] & ok[:, :k]).any(1)
-    # A candidate refused for lack of a slot leaves every later one without a slot too, so
-    # the slot limit is a cut of the ranked list.
-    room = alive.shape[1] - alive.sum(1, keepdim=True)
-    return ok & (ok.cumsum(1) <= room)
-
-
 class Episode:
     """One batched episode that advances a step at a time: ``E`` environments of one scenario.
 
@@ -183,7 +159,6 @@ class Episode:
         self._rank_sd = spot_sd.gather(2, order)  # [E, T, G]
         between = torch.linalg.vector_norm(self._rank_spots.unsqueeze(-2) - self._rank_spots.unsqueeze(-3), dim=-1)
         self._clash = (between < 2 * r).tril(-1)  # [E, T, G, G]
-        self._may_clash = self._clash.flatten(2).any(2).any(0).tolist()  # [T]
 
         self.t = 0
         self.positions = torch.zeros((n_env, n_slots, 2), dtype=torch.float64)
@@ -216,24 +191,13 @@ class Episode:
             raise RuntimeError(f"episode is over: all {self.scenario.horizon} steps were taken")
         t, config, world, r = self.t, self.config, self.world, self.scenario.agent.radius
         pos, vel, alive, group = self.positions, self.velocities, self.alive, self.group
-        g_rank = self._order[:, t]  # [E, G]
-        allowed = self._spawned.gather(1, g_rank) < self._cap[g_rank]
-        spawn = _spawners(pos, alive, self._rank_spots[:, t], allowed,
-                          self._clash[:, t] if self._may_clash[t] else None, 2 * r)
-        if bool(spawn.any()):
-            e_s, k_s = torch.nonzero(spawn, as_tuple=True)  # by environment, then rank
-            # The j-th spawner of an environment takes its j-th dead slot.
-            nth = spawn.cumsum(1)[e_s, k_s].unsqueeze(1)
-            s_s = torch.searchsorted((~alive).cumsum(1)[e_s], nth).squeeze(1)
-            g_s = g_rank[e_s, k_s]
-            pos[e_s, s_s] = self._rank_spots[e_s, t, k_s]
-            vel[e_s, s_s] = 0.0
-            alive = alive.index_put((e_s, s_s), torch.ones_like(e_s, dtype=torch.bool))  # hooks may keep the old
-            group[e_s, s_s] = g_s
-            self._birth[e_s, s_s] = t
-            self._sd0[e_s, s_s] = self._best[e_s, s_s] = self._rank_sd[e_s, t, k_s]
-            self._last_progress[e_s, s_s] = t
-            self._spawned[e_s, g_s] += 1
+        # Spawning writes into the slots in place; ``alive`` is a new tensor each step, since a
+        # hook may keep the one it was handed.
+        alive = alive.clone()
+        episode_kernels.spawn(
+            t, 2 * r, self._order.numpy(), self._rank_spots.numpy(), self._rank_sd.numpy(), self._clash.numpy(),
+            self._cap.numpy(), pos.numpy(), vel.numpy(), alive.numpy(), group.numpy(), self._birth.numpy(),
+            self._sd0.numpy(), self._best.numpy(), self._last_progress.numpy(), self._spawned.numpy())
 
         gid = self.goal_ids[group]
         desired = torch.where(alive.unsqueeze(-1), self.policy(pos, gid), 0.0)

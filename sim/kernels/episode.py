@@ -42,3 +42,71 @@ def separation(pos: np.ndarray, alive: np.ndarray, limit: float) -> tuple[np.nda
                 if d < limit:
                     close[e] += 1
     return best, close
+
+
+@numba.njit(cache=True)
+def spawn(t: int, limit: float, order: np.ndarray, spots: np.ndarray, spot_sd: np.ndarray, clash: np.ndarray,
+          cap: np.ndarray, pos: np.ndarray, vel: np.ndarray, alive: np.ndarray, group: np.ndarray,
+          birth: np.ndarray, sd0: np.ndarray, best: np.ndarray, last_progress: np.ndarray,
+          spawned: np.ndarray) -> int:
+    """Step ``t``'s spawns, in place: candidates tried one by one in each environment's order.
+
+    A candidate spawns when its group is under its cap, its spot is ``limit`` clear of every
+    agent alive before the step and of every earlier candidate that spawned (``clash``), and a
+    slot is free; the j-th spawner of an environment takes its j-th dead slot (ascending).
+
+    Returns:
+        The number of agents spawned.
+
+    Shapes:
+        order [E, T, G] (group of each rank), spots [E, T, G, 2], spot_sd [E, T, G],
+        clash [E, T, G, G] (rank k's spot too close to an earlier rank's), cap [G];
+        pos, vel [E, N, 2], alive, group, birth, sd0, best, last_progress [E, N]; spawned [E, G]
+    """
+    n_env, n = alive.shape
+    n_groups = order.shape[2]
+    total = 0
+    took = np.zeros(n_groups, dtype=np.bool_)
+    for e in range(n_env):
+        free = 0  # the next dead slot to hand out is the first dead one at or after this
+        room = 0
+        for s in range(n):
+            if not alive[e, s]:
+                room += 1
+        # Clearance against the agents alive before the step: decided for every rank first,
+        # since newly spawned agents are checked through ``clash`` instead.
+        for k in range(n_groups):
+            g = order[e, t, k]
+            ok = spawned[e, g] < cap[g]
+            sx, sy = spots[e, t, k, 0], spots[e, t, k, 1]
+            s = 0
+            while ok and s < n:
+                if alive[e, s]:
+                    dx, dy = pos[e, s, 0] - sx, pos[e, s, 1] - sy
+                    if math.sqrt(dx * dx + dy * dy) < limit:
+                        ok = False
+                s += 1
+            for k2 in range(k):
+                if took[k2] and clash[e, t, k, k2]:
+                    ok = False
+            took[k] = ok
+        for k in range(n_groups):
+            if not took[k]:
+                continue
+            if room == 0:
+                break  # a refused slot leaves every later candidate without one too
+            while alive[e, free]:
+                free += 1
+            g = order[e, t, k]
+            pos[e, free, 0], pos[e, free, 1] = spots[e, t, k, 0], spots[e, t, k, 1]
+            vel[e, free, 0], vel[e, free, 1] = 0.0, 0.0
+            alive[e, free] = True
+            group[e, free] = g
+            birth[e, free] = t
+            sd0[e, free] = spot_sd[e, t, k]
+            best[e, free] = spot_sd[e, t, k]
+            last_progress[e, free] = t
+            spawned[e, g] += 1
+            room -= 1
+            total += 1
+    return total

@@ -1,5 +1,5 @@
-"""The vectorised parts of the episode loop against plain references: the batched spawn
-against one-group-at-a-time spawning, and batch independence on a real test scenario."""
+"""The compiled and batched parts of the episode loop against plain references: the spawn
+kernel against one-group-at-a-time spawning, and batch independence on a real test scenario."""
 
 from __future__ import annotations
 
@@ -10,7 +10,8 @@ import torch
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from sim.episode import EpisodeConfig, _spawners, rollout
+from sim.episode import EpisodeConfig, rollout
+from sim.kernels.episode import spawn
 from sim.maps import load
 from sim.rules import BaselinePolicy
 from sim.world import World
@@ -34,19 +35,35 @@ def sequential_spawners(pos, alive, spots, allowed, limit):
 
 @settings(max_examples=60, deadline=None)
 @given(st.integers(0, 2**31 - 1), st.integers(1, 4), st.integers(1, 6), st.integers(1, 8))
-def test_batched_spawn_equals_one_group_at_a_time(seed, n_env, n_groups, n_slots):
+def test_spawn_kernel_equals_one_group_at_a_time(seed, n_env, n_groups, n_slots):
     rng = np.random.default_rng(seed)
     pos = rng.uniform(0, 3, (n_env, n_slots, 2))
     alive = rng.random((n_env, n_slots)) < 0.5
-    # Spots often close to each other and to agents, so clashes and full envs do happen.
+    # Spots (in rank order) often close to each other and to agents, so clashes and full
+    # environments do happen.
     spots = rng.uniform(0, 3, (n_env, n_groups, 2))
     allowed = rng.random((n_env, n_groups)) < 0.8
     limit = 0.6
-    t = {k: torch.as_tensor(v) for k, v in dict(pos=pos, alive=alive, spots=spots, allowed=allowed).items()}
-    between = torch.linalg.vector_norm(t["spots"].unsqueeze(-2) - t["spots"].unsqueeze(-3), dim=-1)
-    clash = (between < limit).tril(-1)
-    got = _spawners(t["pos"], t["alive"], t["spots"], t["allowed"].clone(), clash, limit)
-    assert np.array_equal(got.numpy(), sequential_spawners(pos, alive, spots, allowed, limit))
+    # One step (T = 1); each environment tries the groups in its own order, and a group at its
+    # cap of 1 stands for a candidate that is not allowed.
+    order = np.stack([rng.permutation(n_groups) for _ in range(n_env)])
+    spawned = np.zeros((n_env, n_groups), dtype=np.int64)
+    np.put_along_axis(spawned, order, np.where(allowed, 0, 1), 1)
+    clash = np.tril(np.linalg.norm(spots[:, :, None] - spots[:, None], axis=-1) < limit, -1)
+    new_pos, new_alive, group = pos.copy(), alive.copy(), np.full((n_env, n_slots), -1)
+    zeros_f, zeros_i = np.zeros((n_env, n_slots)), np.zeros((n_env, n_slots), dtype=np.int64)
+    n_new = spawn(0, limit, order[:, None], spots[:, None], rng.random((n_env, 1, n_groups)), clash[:, None],
+                  np.ones(n_groups, dtype=np.int64), new_pos, np.zeros_like(pos), new_alive, group,
+                  zeros_i.copy(), zeros_f.copy(), zeros_f.copy(), zeros_i.copy(), spawned)
+    want = sequential_spawners(pos, alive, spots, allowed, limit)
+    assert n_new == want.sum()
+    for e in range(n_env):
+        # The j-th spawner takes the j-th dead slot; everyone alive before stays put.
+        fresh = new_alive[e] & ~alive[e]
+        assert np.array_equal(new_pos[e][fresh], spots[e][want[e]])
+        assert np.array_equal(group[e][fresh], order[e][want[e]])
+        assert np.array_equal(new_pos[e][alive[e]], pos[e][alive[e]])
+        assert np.array_equal(spawned[e][order[e][want[e]]], np.ones(want[e].sum()))
 
 
 def test_environment_depends_only_on_its_seed_on_a_test_scenario():

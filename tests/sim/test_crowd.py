@@ -1,8 +1,9 @@
 """Tests of the collision-free navigator (sim/crowd.py): feasibility as properties, behaviour
 in small scenes, API checks and determinism.
 
-Feasibility is checked against references written independently of ``sim/collide.py``: a
-numpy closed form for pairs and shapely's exact segment-to-box distance for obstacles.
+Feasibility is checked against references written independently of the navigator's kernels
+(``sim/kernels/navigator.py``): a numpy closed form for pairs and shapely's exact segment-to-box
+distance for obstacles.
 """
 
 from __future__ import annotations
@@ -215,16 +216,46 @@ def test_dead_slots_are_ignored():
 def test_batched_equals_per_environment_and_grid_equals_dense():
     rng = np.random.default_rng(3)
     rects = [(3, 3, 5, 4), (6, 0, 7, 5)]
-    starts = [random_feasible(rng, 10, 10, rects, 12) for _ in range(3)]
-    batch = state_of(np.stack([s[:10] for s in starts]))
+    starts = [random_feasible(rng, 10, 10, rects, 30) for _ in range(3)]
+    batch = state_of(np.stack([s[:25] for s in starts]))
+    # Dead slots in some environments only: a slot dead in one must not touch another's result.
+    alive = torch.as_tensor(rng.random(batch.alive.shape) < 0.6)
+    alive[0] = True
+    batch = CrowdState(batch.positions, batch.velocities, alive)
     want = torch.as_tensor(rng.normal(0, 0.2, batch.positions.shape))
     dense = Simulator(10, 10, np.asarray(rects, dtype=np.float64))
     grid = Simulator(10, 10, np.asarray(rects, dtype=np.float64), NavigatorConfig(dense_max_agents=0))
     out = dense.step(batch, want)
     for e in range(3):
         one = CrowdState(batch.positions[e:e + 1], batch.velocities[e:e + 1], batch.alive[e:e + 1])
-        assert torch.allclose(dense.step(one, want[e:e + 1]).positions, out.positions[e:e + 1], atol=1e-12)
-    assert torch.allclose(grid.step(batch, want).positions, out.positions, atol=1e-12)
+        assert torch.equal(dense.step(one, want[e:e + 1]).positions, out.positions[e:e + 1])
+        assert torch.equal(grid.step(one, want[e:e + 1]).positions, out.positions[e:e + 1])
+    assert torch.equal(grid.step(batch, want).positions, out.positions)
+
+
+def test_grid_equals_dense_for_a_large_crowd():
+    """Above ``dense_max_agents`` the neighbours come from the uniform grid: same partners in the
+    same order as the all-pairs scan, so the same bits, step after step, in a crowd dense
+    enough that every agent has several partners and many are in contact."""
+    rng = np.random.default_rng(8)
+    rects = [(8, 8, 12, 16), (20, 2, 22, 9)]
+    pts = random_feasible(rng, 30, 24, rects, 300, attempts=20000)
+    assert len(pts) == 300
+    state = state_of(np.stack([pts, pts[::-1]]))
+    alive = torch.as_tensor(rng.random(state.alive.shape) < 0.9)
+    state = CrowdState(state.positions, state.velocities, alive)
+    obstacles = np.asarray(rects, dtype=np.float64)
+    grid = Simulator(30, 24, obstacles)  # 300 > dense_max_agents = 256
+    dense = Simulator(30, 24, obstacles, NavigatorConfig(dense_max_agents=300))
+    s = state
+    for t in range(15):
+        want = adversarial(s, rng, t % 4)
+        nxt = grid.step(s, want)
+        assert torch.equal(nxt.positions, dense.step(s, want).positions)
+        for a, b in zip(grid.clearance(s, nxt), dense.clearance(s, nxt)):
+            assert torch.equal(a, b)
+        assert_feasible_motion(s, nxt, 30, 24, rects)
+        s = nxt
 
 
 def test_deterministic():
@@ -251,8 +282,15 @@ def test_shapes_dtypes_and_devices_are_checked():
         sim.step(CrowdState(s.positions, s.velocities, s.alive.int()), torch.zeros_like(s.positions))
     with pytest.raises(AssertionError, match=r"positions must be \[E, N, 2\]"):
         sim.step(CrowdState(s.positions[0], s.velocities, s.alive), torch.zeros_like(s.positions))
-    with pytest.raises(AssertionError, match="simulator on meta"):
-        Simulator(10, 10, np.zeros((0, 4)), device="meta").step(s, torch.zeros_like(s.positions))
+    meta = CrowdState(s.positions.to("meta"), s.velocities.to("meta"), s.alive.to("meta"))
+    with pytest.raises(AssertionError, match="positions is on meta, the simulator on cpu"):
+        sim.step(meta, torch.zeros_like(meta.positions))
+
+
+def test_non_cpu_device_is_refused():
+    # The step is compiled CPU code: a simulator on another device could only fail later.
+    with pytest.raises(ValueError, match="CPU"):
+        Simulator(10, 10, np.zeros((0, 4)), device="meta")
 
 
 def test_config_rejects_unknown_keys_and_bad_values():

@@ -7,11 +7,11 @@ import torch
 
 from sim import geometry as geo
 from sim import visibility as vis
+from sim.kernels.route import route as route_kernel
 
 NEVER, ALWAYS, MAYBE = 0, 1, 2
 _SHADOW_EPS = 1e-6  # shadows are cast by rectangles shrunk this much, so grazing stays visible
 _TRACE = 2  # side of the super-blocks that visibility is traced through, in blocks
-_DENSE_PAIRS = 1 << 23  # (block, target) pairs up to which classify indexes them densely
 
 
 class BlockVisibility:
@@ -63,7 +63,7 @@ class BlockVisibility:
         self._tw, self._th = -(-width // _TRACE), -(-height // _TRACE)
         ij = self.ij[self.cell_block] // _TRACE
         self._cells = vis.GridCsr.build(self._tw * self._th, ij[:, 0] * self._th + ij[:, 1],
-                                        self.cells / _TRACE, np.arange(len(self.cells)))
+                                        self.cells / _TRACE, self.cell_block)
         self.shrunk = geo.inflate(self.rects, -geo.EPS)
         self._pieces = _pieces(self.shrunk / _TRACE, geo.inflate(self.rects, -_SHADOW_EPS) / _TRACE,
                                self._tw, self._th)
@@ -83,35 +83,16 @@ class BlockVisibility:
             ``block``, ``target`` [P] (sorted by block, then target) and ``always`` [P]
             (ALWAYS, else MAYBE); with ``points``, ``visible`` [T, N] bool.
         """
-        n_t = len(targets)
         free_t = self.is_free(targets)
         symmetric = points is targets
         pts = None if points is None else _point_csr(points / _TRACE, self._tw, self._th)
-        tr = vis.trace(self._tw, self._th, targets / _TRACE, free_t, self._pieces, self._cells, pts,
-                       symmetric)
-        key = self.cell_block[tr.cell] * n_t + tr.cell_target
-        if len(self.ij) * n_t <= _DENSE_PAIRS:  # a table over all pairs beats sorting and searching
-            lut = np.zeros(len(self.ij) * n_t, dtype=np.int32)
-            lut[key[tr.seen]] = 1
-            pair = np.flatnonzero(lut)
-            lut[pair] = np.arange(1, len(pair) + 1)
-            at = lut[key] - 1
-            inp = at >= 0
-        else:
-            pair = vis.unique(key[tr.seen])
-            at = np.minimum(np.searchsorted(pair, key), max(len(pair) - 1, 0))
-            inp = (pair[at] == key) if len(pair) else np.zeros(len(key), dtype=bool)
-        pb, pt = pair // max(n_t, 1), pair % max(n_t, 1)
-        at, clear, touched = at[inp], tr.clear[inp], tr.touched[inp]
-        # A block is ALWAYS when every part of every cell is clear (a part never reached is not).
-        share = np.bincount(at, weights=clear / tr.parts[inp], minlength=len(pair))
-        touched_any = np.bincount(at, weights=touched, minlength=len(pair)) > 0
-        unsure_any = np.bincount(at, weights=~clear & ~touched, minlength=len(pair)) > 0
-        always = ~touched_any & (share == self.cell_count[pb])
-        unsure = np.flatnonzero(~touched_any & ~always & unsure_any)
+        tr = vis.trace(self._tw, self._th, targets / _TRACE, free_t, self._pieces, self._cells, self.cell_count,
+                       pts, symmetric)
+        always = tr.whole.copy()
+        unsure = np.flatnonzero(tr.unsure)
         if len(unsure):
-            always[unsure] = self.hull_rects(pb[unsure], pt[unsure], targets)[0] == 0
-        out = {"block": pb, "target": pt, "always": always}
+            always[unsure] = self.hull_rects(tr.group[unsure], tr.target[unsure], targets)[0] == 0
+        out = {"block": tr.group, "target": tr.target, "always": always}
         if points is not None:
             out["visible"] = self._mutual(targets, tr) if symmetric else self._seen(targets, points, tr)
         return out
@@ -119,18 +100,15 @@ class BlockVisibility:
     def _seen(self, targets: np.ndarray, points: np.ndarray, tr: vis.Traced) -> np.ndarray:
         """``geometry.visible(targets[:, None], points[None], rects)`` from the traced states."""
         n_p = len(points)
-        key, inv = vis.unique(tr.point_target * n_p + tr.point, inverse=True)
-        seen = np.bincount(inv, weights=tr.point_state == vis.VISIBLE, minlength=len(key)) > 0
-        hidden = np.bincount(inv, weights=tr.point_state == vis.BLOCKED, minlength=len(key)) > 0
-        t, p = key // n_p, key % n_p
-        ask = np.flatnonzero(seen == hidden)
+        t, p = tr.point_target, tr.point
+        seen = tr.point_state == vis.VISIBLE
+        ask = np.flatnonzero(tr.point_state == vis.AMBIGUOUS)
         if len(ask):
             seen[ask] = ~self._segments_hit(targets[t[ask]], points[p[ask]])
         out = np.zeros((len(targets), n_p), dtype=bool)
         out[t[seen], p[seen]] = True
         # The trace skips a point at its target: a zero-length segment, clear unless inside.
-        inside = geo.point_in_rect(targets[:, None], self.rects, geo.EPS).any(-1)
-        out |= (targets[:, None] == points[None]).all(-1) & ~inside[:, None]
+        out |= (targets[:, None] == points[None]).all(-1) & ~self._inside(targets)[:, None]
         return out
 
     def is_free(self, points: np.ndarray) -> np.ndarray:
@@ -146,20 +124,24 @@ class BlockVisibility:
     def _mutual(self, points: np.ndarray, tr: vis.Traced) -> np.ndarray:
         """``geometry.mutual_visibility(points, rects)`` from the traced states, ties by the kernel."""
         n = len(points)
-        i, j = np.minimum(tr.point_target, tr.point), np.maximum(tr.point_target, tr.point)
-        key, inv = vis.unique(i * n + j, inverse=True)
-        seen = np.bincount(inv, weights=tr.point_state == vis.VISIBLE, minlength=len(key)) > 0
-        hidden = np.bincount(inv, weights=tr.point_state == vis.BLOCKED, minlength=len(key)) > 0
-        i, j = key // n, key % n
-        ask = np.flatnonzero(seen == hidden)  # ties only, or the two ends disagree
+        i, j = tr.point_target, tr.point  # each pair once, from its lower end
+        seen = tr.point_state == vis.VISIBLE
+        ask = np.flatnonzero(tr.point_state == vis.AMBIGUOUS)  # ties, or two quadrants that disagree
         if len(ask):
             seen[ask] = ~self._segments_hit(points[i[ask]], points[j[ask]])
         out = np.zeros((n, n), dtype=bool)
-        out[i[seen], j[seen]] = True
-        out |= out.T
+        i, j = i[seen], j[seen]
+        out[i, j] = out[j, i] = True  # both ways by scatter: cheaper than ``out |= out.T``
         # A zero-length segment is clear unless its point is inside a rectangle (as the kernel says).
-        out[np.arange(n), np.arange(n)] = ~geo.point_in_rect(points[:, None], self.rects, geo.EPS).any(-1)
+        out[np.arange(n), np.arange(n)] = ~self._inside(points)
         return out
+
+    def _inside(self, points: np.ndarray) -> np.ndarray:
+        """``geometry.point_in_rect(points[:, None], rects).any(-1)`` on bbox candidates. Shapes: [N, 2] -> [N]."""
+        qi, r = self._raw_index.query(np.concatenate([points, points], axis=1))
+        inside = np.zeros(len(points), dtype=bool)
+        inside[qi[geo.point_in_rect(points[qi], self.rects[r], geo.EPS)]] = True
+        return inside
 
     def _segments_hit(self, p: np.ndarray, q: np.ndarray) -> np.ndarray:
         """Whether each segment enters a rectangle, by ``segment_hits_rect`` on bbox candidates."""
@@ -252,12 +234,16 @@ class BlockVisibility:
                 "n_rects": count, "rects": pool[_ranges(start, count)]}
 
     def pack(self, rows: list[dict[str, np.ndarray]], goals: np.ndarray,
-             goal_dist: np.ndarray, vertices: np.ndarray) -> dict[str, torch.Tensor]:
-        """Concatenate every goal's rows (row ``g * B + b``) into the tensors ``query`` reads.
+             goal_dist: np.ndarray, vertices: np.ndarray) -> dict[str, np.ndarray]:
+        """Concatenate every goal's rows (row ``g * B + b``) into the tables ``query`` reads.
+
+        The tables are contiguous int64 / float64 numpy arrays, the layout the compiled
+        kernel (``sim.kernels.route``) is specialised for; ``goals``, ``vertices``,
+        ``goal_dist`` and ``rects`` serve the exact fallback for points off the free blocks.
 
         Shapes:
-            goals [G, 2], goal_dist [G, V], vertices [V, 2] -> flat tensors: entries E,
-            rectangle tests F; ``entry_xy`` [E, 2], ``test_rect`` [F, 4], ...
+            goals [G, 2], goal_dist [G, V], vertices [V, 2] -> flat tables: entries E,
+            rectangle tests F; ``row_start`` [G * B], ``entry_xy`` [E, 2], ``test_rect`` [F, 4], ...
         """
         cat = lambda name: np.concatenate([r[name] for r in rows])  # noqa: E731
         length, target, n_rects = cat("length"), cat("target"), cat("n_rects")
@@ -265,54 +251,37 @@ class BlockVisibility:
         v = np.maximum(target - 1, 0)
         xy = np.where((target == 0)[:, None], goals[goal_of], vertices[v] if len(vertices) else 0.0)
         base = np.where(target == 0, 0.0, goal_dist[goal_of, v] if len(vertices) else np.inf)
-        as_t = lambda a: torch.as_tensor(np.ascontiguousarray(a))  # noqa: E731
+        ints = lambda a: np.ascontiguousarray(a, dtype=np.int64)  # noqa: E731
+        floats = lambda a: np.ascontiguousarray(a, dtype=np.float64)  # noqa: E731
         return {
-            "n_blocks": torch.tensor(len(self.ij)), "lut": as_t(self.lut),
-            "block_rects": as_t(self.block_rects),
-            "row_start": as_t(np.cumsum(length) - length), "row_length": as_t(length),
-            "entry_xy": as_t(xy), "entry_base": as_t(base),
-            "entry_test_start": as_t(np.cumsum(n_rects) - n_rects), "entry_tests": as_t(n_rects),
-            "test_rect": as_t(geo.inflate(self.rects, -geo.EPS)[cat("rects")].reshape(-1, 4)),
-            "goals": as_t(goals), "vertices": as_t(vertices), "goal_dist": as_t(goal_dist),
-            "rects": as_t(self.rects),
+            "lut": ints(self.lut), "block_rects": floats(self.block_rects),
+            "row_start": ints(np.cumsum(length) - length), "row_length": ints(length),
+            "entry_xy": floats(xy.reshape(-1, 2)), "entry_base": floats(base),
+            "entry_test_start": ints(np.cumsum(n_rects) - n_rects), "entry_tests": ints(n_rects),
+            "test_rect": floats(geo.inflate(self.rects, -geo.EPS)[cat("rects")].reshape(-1, 4)),
+            "goals": floats(goals), "vertices": floats(vertices.reshape(-1, 2)),
+            "goal_dist": floats(goal_dist), "rects": floats(self.rects),
         }
 
-    def query(self, t: dict[str, torch.Tensor], x: torch.Tensor,
+    def query(self, t: dict[str, np.ndarray], x: torch.Tensor,
               gid: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """``SD`` and waypoint from the block rows; NaN ``SD`` marks points outside free blocks.
+        """``SD`` and waypoint from the block rows; NaN ``SD`` marks free points outside free blocks.
+
+        Args:
+            t: the tables of ``pack``.
+            x: query points (float64).
+            gid: goal ids (int64), already checked to be in range.
+
+        Returns:
+            ``(sd, waypoint)`` as ``sim.kernels.route.route`` gives them, as tensors.
 
         Shapes: x [N, 2], gid [N] -> [N], [N, 2]
         """
-        n = len(x)
-        ij = torch.floor(x)
-        inside = ((ij >= 0) & (ij < torch.tensor([self.width, self.height], dtype=x.dtype))).all(-1)
-        cell = torch.where(inside, ij[:, 0] * self.height + ij[:, 1], 0.0).long()
-        blk = torch.where(inside, t["lut"][cell], -1)
-        b = blk.clamp(min=0)
-        free = ~geo.point_in_rect(x[:, None], t["block_rects"][b], 0.0).any(-1)
-        row = gid * int(t["n_blocks"]) + b
-        owner, entry = _expand(t["row_start"][row], t["row_length"][row])
-        xy = t["entry_xy"][entry]
-        x_e = x[owner]
-        test_of, test = _expand(t["entry_test_start"][entry], t["entry_tests"][entry])
-        hit = geo.segment_hits_rect(x_e[test_of], xy[test_of], t["test_rect"][test], 0.0)
-        blocked = torch.zeros(len(entry), dtype=torch.bool).index_fill_(0, test_of[hit], True)
-        dist = torch.linalg.vector_norm(xy - x_e, dim=-1)
-        cost = torch.where(blocked, torch.inf, dist + t["entry_base"][entry])
-        inf = torch.full((n,), torch.inf, dtype=x.dtype)
-        sd = inf.scatter_reduce(0, owner, cost, "amin")
-        # Waypoint: the first entry reaching the best cost, skipping entries at x itself.
-        pick = torch.where(dist > 0, cost, torch.inf)
-        best = inf.scatter_reduce(0, owner, pick, "amin")
-        index = torch.arange(len(entry))
-        first = torch.where(pick == best[owner], index, len(entry))
-        win = torch.full((n,), len(entry)).scatter_reduce(0, owner, first, "amin")
-        wp = torch.cat([xy, x.new_zeros(1, 2)])[win]
-        ok = free & torch.isfinite(sd) & (sd > 0) & (win < len(entry))
-        sd = torch.where(free, sd, torch.inf)
-        return torch.where(blk >= 0, sd, torch.nan), torch.where(ok[:, None], wp, x)
-
-
+        sd, wp = route_kernel(x.contiguous().numpy(), gid.contiguous().numpy(), self.width, self.height,
+                              float(self.radius), t["rects"], geo.EPS, t["lut"], t["block_rects"],
+                              t["row_start"], t["row_length"], t["entry_xy"], t["entry_base"],
+                              t["entry_test_start"], t["entry_tests"], t["test_rect"])
+        return torch.from_numpy(sd), torch.from_numpy(wp)
 
     def _bounds(self, blocks: np.ndarray, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Nearest and farthest distance from each block's square to a point. Shapes: [n], [n, 2] -> 2 x [n]."""
@@ -457,17 +426,7 @@ def _point_csr(points: np.ndarray, width: int, height: int) -> vis.GridCsr:
     return vis.GridCsr.build(width * height, cand, points[own], own)
 
 
-def _expand(start: torch.Tensor, length: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-    """Flatten ragged ranges: for range ``i`` emit ``(i, start[i] + k)`` for ``k < length[i]``.
-
-    Shapes: start [n], length [n] -> owner [S], index [S] with S = length.sum()
-    """
-    owner = torch.repeat_interleave(torch.arange(len(start)), length)
-    offset = torch.cumsum(length, 0) - length
-    return owner, (start - offset)[owner] + torch.arange(len(owner))
-
-
 def _ranges(start: np.ndarray, count: np.ndarray) -> np.ndarray:
-    """numpy twin of ``_expand`` without the owner: ``concat(arange(s, s + c))``. Shapes: [n] -> [S]."""
+    """Flatten ragged ranges: ``concat(arange(s, s + c))``. Shapes: [n] -> [S]."""
     offset = np.cumsum(count) - count
     return np.repeat(start - offset, count) + np.arange(count.sum())

@@ -24,7 +24,8 @@ The per-step hot path (``sd``/``sp``) avoids the dense agents x targets x rectan
 Per free block ``b`` and goal ``g`` it keeps a short list of targets (``g`` itself and the
 vertices) that can be the argmin for some point of ``b`` (see ``BlockVisibility``); each comes
 with the few rectangles its segment can hit, so a query gathers its block's row and clips
-against those only. Points outside free blocks fall back to the exact dense test.
+against those only. Free points outside free blocks (on their edges) fall back to the exact
+dense test.
 
 Building costs what the targets see, not (vertices x blocks x rectangles): the visibility
 graph and the block tables come from one trace of every vertex's view through the block grid
@@ -41,6 +42,7 @@ from scipy.sparse.csgraph import dijkstra
 
 from sim import geometry as geo
 from sim.blockvis import BlockVisibility, ListCache
+from sim.kernels.route import toward
 
 _CHUNK = 1 << 21  # elements per dense intermediate in `distance`; keeps memory ~16 MiB
 
@@ -63,14 +65,18 @@ class VisibilityGraph:
         vis = self._vertex_class.pop("visible")
         self._vertex_lists = ListCache(self.blocks, self._vertex_class, self.vertices)
         # The visibility graph as edges (i, j, |v_i - v_j|), both ways; vertices are unique.
-        i, j = np.nonzero(vis & ~np.eye(len(vis), dtype=bool))
-        length = np.linalg.norm(self.vertices[i] - self.vertices[j], axis=-1)
+        vis[np.arange(len(vis)), np.arange(len(vis))] = False  # ours (popped): no self-loops
+        i, j = np.nonzero(vis)
+        d = self.vertices[i] - self.vertices[j]
+        length = np.sqrt(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1])  # norm(d, axis=-1), bit for bit, in less time
         self._edges = (i, j, length)
         self._goal_index: dict[tuple[float, float], int] = {}
         self._goals = np.zeros((0, 2))
         self._goal_dist = np.zeros((0, len(self.vertices)))  # D_g(v), [G, V]
         self._goal_rows: list[tuple[np.ndarray, np.ndarray]] = []
-        self._tensors: dict[str, torch.Tensor] = {}
+        # BlockVisibility.pack's numpy tables for the per-step query (the name predates the
+        # kernel; bench/bench_paths.py reads it).
+        self._tensors: dict[str, np.ndarray] = {}
 
     @classmethod
     def build(
@@ -202,7 +208,7 @@ class VisibilityGraph:
         """Registered goal positions, indexed by goal id. Shapes: [G, 2]."""
         return self._goals
 
-    # ----- per-step hot path (torch) -----
+    # ----- per-step hot path (compiled kernel, torch tensors in and out) -----
 
     def route(self, points: torch.Tensor, goal_ids: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """``SD`` and the next waypoint for many agents at once.
@@ -224,20 +230,22 @@ class VisibilityGraph:
             raise ValueError("no goals registered: call add_goals first")
         x = points.reshape(-1, 2).to(torch.float64)
         gid = goal_ids.reshape(-1).to(torch.int64)
-        if len(gid) and (int(gid.min()) < 0 or int(gid.max()) >= len(self._goals)):
+        g = gid.numpy()
+        if len(g) and (g.min() < 0 or g.max() >= len(self._goals)):
             raise ValueError("goal id out of range")
         sd, wp = self.blocks.query(self._tensors, x, gid)
-        slow = torch.nonzero(torch.isnan(sd)).reshape(-1)
+        slow = np.flatnonzero(np.isnan(sd.numpy()))
         if len(slow):
-            sd[slow], wp[slow] = self._dense_route(x[slow], gid[slow])
+            at = torch.from_numpy(slow)
+            sd[at], wp[at] = self._dense_route(x[at], gid[at])
         return sd.reshape(goal_ids.shape), wp.reshape(points.shape)
 
     def _dense_route(self, x: torch.Tensor, gid: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """Exact route for points outside free blocks: every target against every rectangle.
+        """Exact route for free points outside free blocks (on their edges): every target, every rectangle.
 
         Shapes: x [n, 2], gid [n] -> [n], [n, 2]
         """
-        t = self._tensors
+        t = {k: torch.from_numpy(self._tensors[k]) for k in ("goals", "vertices", "goal_dist", "rects")}
         targets = torch.cat([t["goals"][gid][:, None], t["vertices"][None].expand(len(x), -1, -1)], 1)
         base = torch.cat([torch.zeros(len(x), 1, dtype=x.dtype), t["goal_dist"][gid]], 1)
         seen = geo.visible(x[:, None], targets, t["rects"])
@@ -257,10 +265,9 @@ class VisibilityGraph:
         Shapes: points [..., 2], goal_ids [...] -> [..., 2]
         """
         sd, wp = self.route(points, goal_ids)
-        d = wp - points.to(torch.float64)
-        norm = torch.linalg.vector_norm(d, dim=-1, keepdim=True)
-        speed = torch.where(torch.isfinite(sd), sd.clamp(max=v_max), 0.0)[..., None]
-        return torch.where(norm > 0, d / norm.clamp(min=1e-300) * speed, 0.0)
+        x = points.reshape(-1, 2).to(torch.float64).contiguous().numpy()
+        v = toward(x, sd.reshape(-1).numpy(), wp.reshape(-1, 2).numpy(), float(v_max))
+        return torch.from_numpy(v).reshape(points.shape)
 
 
 def geo_pick(x: torch.Tensor, targets: torch.Tensor, base: torch.Tensor,

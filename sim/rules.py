@@ -150,22 +150,23 @@ class ExpertPolicy:
         Shapes:
             positions: [..., 2], goal_ids: [...] -> [..., 2]
         """
-        hops = self._hops_for(goal_ids)
+        hops = self._hops_for(goal_ids).numpy()
         v_bar = self.world.graph.sp(positions, goal_ids, self.world.v_max)
-        speed = torch.linalg.vector_norm(v_bar, dim=-1, keepdim=True)
-        block = self.world.block_of(positions)
-        on_grid = block >= 0
-        b = block.clamp(min=0)
-        succ = self._succ[b]  # [..., 2]
-        h = hops[goal_ids.unsqueeze(-1).expand_as(succ), succ.clamp(min=0)]
-        h = torch.where(succ >= 0, h, torch.inf)
+        speed = torch.linalg.vector_norm(v_bar, dim=-1, keepdim=True).numpy()
+        block = self.world.block_of(positions).numpy()
+        # The rule on numpy views of the same tensors: on a few hundred agents a numpy op costs
+        # a microsecond or two where a torch op costs five. Same float operations, same order.
+        pos, gid = positions.numpy(), goal_ids.numpy()
+        b = np.maximum(block, 0)
+        succ = self._succ.numpy().take(b, axis=0)  # [..., 2]
+        h = hops[gid[..., None], np.maximum(succ, 0)]
+        h[succ < 0] = np.inf
         take_exit = h[..., 1] < h[..., 0]  # ties keep the lane/circulation move
-        move = torch.where(take_exit, self._moves[b][..., 1], self._moves[b][..., 0])
-        d = self._unit[move]
+        d = self._unit.numpy().take(self._moves.numpy()[b, take_exit.view(np.uint8)], axis=0)
         # Sideways offset to the centre line through the block centre along d.
-        centre = torch.floor(positions) + 0.5
-        offset = centre - positions
-        n = offset - (offset * d).sum(-1, keepdim=True) * d
+        offset = (np.floor(pos) + 0.5) - pos
+        n = offset - (offset * d).sum(-1, keepdims=True) * d
         v = speed * d + self.centring * n
-        v = torch.where(on_grid.unsqueeze(-1), v, v_bar)  # off the block grid: fall back to v̄
-        return clamp_speed(v, self.world.v_max)
+        off_grid = block < 0
+        v[off_grid] = v_bar.numpy()[off_grid]  # off the block grid: fall back to v̄
+        return clamp_speed(torch.from_numpy(v), self.world.v_max)

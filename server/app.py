@@ -2,6 +2,9 @@
 
 On start the app opens (or creates) the data directory, registers shipped models not yet
 known, recovers jobs left running by a previous server, and starts following training workers.
+It also loads the compiled simulation kernels in a background thread (``sim.warmup``): from
+numba's cache that takes a fraction of a second, on a fresh install it compiles them (about
+30 s) while the service already answers, instead of inside the first upload.
 """
 
 from __future__ import annotations
@@ -23,6 +26,7 @@ from server.services import MapService, ModelRegistry
 from server.settings import Settings, get_settings
 from server.store import Store
 from server.web import add_editor
+from sim.warmup import warm_up
 
 _QUEUE_PER_WORKER = 4  # simulations that may wait per pool worker before the service answers 503
 
@@ -98,6 +102,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         services = build_services(settings)
         services.jobs.start()
         app.state.services = services
+        threading.Thread(target=warm_up, name="warm-up", daemon=True).start()
         try:
             yield
         finally:

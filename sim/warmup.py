@@ -1,0 +1,46 @@
+"""Load (or, on a fresh install, compile) every compiled kernel once, off the critical path.
+
+The kernels of ``sim/kernels`` compile on their first call, about 30 s in all on a 2-core machine,
+and later processes load them from numba's cache in well under a second. ``warm_up`` makes
+those first calls on a tiny scenario — a map build (visibility trace), goal routing, an episode
+(spawning, the expert, navigator steps, the separation check) and a clearance query — so a
+service or a training run does not pay them inside its first request or timed iteration.
+
+Run ``python -m sim.warmup`` to fill the cache ahead of time (the Dockerfile does, as the user
+that serves).
+"""
+
+from __future__ import annotations
+
+import time
+
+import torch
+
+from sim.episode import Episode
+from sim.maps import parse_scenario
+from sim.rules import ExpertPolicy
+from sim.world import World
+
+# A 6×4 open map (2×2 junction cells), one group each way: a road map, so the expert applies.
+_STREET = {
+    "version": 1, "name": "warm-up", "width": 6, "height": 4, "obstacles": [],
+    "groups": [{"start": [0.5, 0.5], "goal": [5.5, 3.5]}, {"start": [5.5, 3.5], "goal": [0.5, 0.5]}],
+    "max_agents": 4, "horizon": 3,
+}
+
+
+def warm_up() -> float:
+    """Call every kernel once on a tiny scenario; returns the seconds it took."""
+    start = time.perf_counter()
+    spec = parse_scenario(_STREET)
+    world = World.for_scenario(spec)
+    episode = Episode(world, spec, ExpertPolicy(world), seeds=[0])
+    while not episode.finished:
+        episode.step()
+    episode.sim.clearance(episode.state)
+    world.graph.sd(torch.tensor([[2.5, 1.5]], dtype=torch.float64), episode.goal_ids[:1])
+    return time.perf_counter() - start
+
+
+if __name__ == "__main__":
+    print(f"kernels ready in {warm_up():.1f} s")

@@ -12,6 +12,10 @@ _IN = ConfigDict(extra="forbid", allow_inf_nan=False)
 Coord = float
 Vec2 = tuple[Coord, Coord]
 _BOUND = 1e6
+# An input coordinate: the bound is checked by pydantic's core, not by a Python validator per
+# agent (240 agents per request: a third of the request's validation time).
+CoordIn = Annotated[float, Field(ge=-_BOUND, le=_BOUND)]
+Vec2In = tuple[CoordIn, CoordIn]
 
 PLUS_SCENARIO = {
     "version": 1, "name": "plus", "width": 6, "height": 6,
@@ -90,18 +94,14 @@ class AgentIn(BaseModel):
     """One agent: its position and either its goal (SP + rule) or its tentative velocity (rule only)."""
 
     model_config = _IN
-    position: tuple[float, float] = Field(examples=[[2.5, 0.5]])
-    goal: tuple[float, float] | None = Field(None, examples=[[3.5, 5.5]])
-    tentative_velocity: tuple[float, float] | None = None
+    position: Vec2In = Field(examples=[[2.5, 0.5]])
+    goal: Vec2In | None = Field(None, examples=[[3.5, 5.5]])
+    tentative_velocity: Vec2In | None = None
 
     @model_validator(mode="after")
     def _one_form(self) -> AgentIn:
         if (self.goal is None) == (self.tentative_velocity is None):
             raise ValueError("give exactly one of 'goal' and 'tentative_velocity'")
-        for name in ("position", "goal", "tentative_velocity"):
-            value = getattr(self, name)
-            if value is not None and any(abs(c) > _BOUND for c in value):
-                raise ValueError(f"{name} coordinates must lie within ±{_BOUND:g}")
         return self
 
 

@@ -180,7 +180,7 @@ def test_velocity_batch_is_per_agent_consistent(client, plus_id):
     ({"position": [1, 1]}, "agents[1]", "exactly one of 'goal' and 'tentative_velocity'"),
     ({"position": [1, 1], "goal": [1, 1], "tentative_velocity": [0, 0]}, "agents[1]", "exactly one"),
     ({"position": [1], "goal": [1, 1]}, "agents[1].position[1]", "Field required"),
-    ({"position": [1e9, 1], "goal": [1, 1]}, "agents[1]", "within"),
+    ({"position": [1e9, 1], "goal": [1, 1]}, "agents[1].position[0]", "less than or equal to 1000000"),
     ({"position": [1, 1], "goal": [1, 1], "speed": 2}, "agents[1].speed", "Extra inputs"),
     ({"position": [1, "x"], "goal": [1, 1]}, "agents[1].position[1]", "valid number"),
 ])

@@ -186,7 +186,11 @@ class MapService:
         with m.lock:
             if mask.any():
                 # Agents share a few goals: register (and look up) each distinct goal once, not per agent.
-                wanted, inverse = np.unique(goals[has_goal], axis=0, return_inverse=True)
+                # Rows as complex numbers: a 1-D unique, same lexicographic order as axis=0 at a
+                # fifth of its cost (coordinates are finite: validation refuses NaN and inf).
+                rows = np.ascontiguousarray(goals[has_goal]).view(np.complex128).reshape(-1)
+                unique, inverse = np.unique(rows, return_inverse=True)
+                wanted = unique.view(np.float64).reshape(-1, 2)
                 if len(m.world.goals) + len(wanted) > self.settings.max_goals_per_map:
                     # Per-goal distance tables grow with every new goal; start over rather than grow unbounded.
                     m.world = World.build(m.spec, m.world.radius, m.world.v_max)

@@ -128,12 +128,13 @@ class ExpertPolicy:
         self.centring = centring
         moves = allowed_moves(world.grid, world.spec.name)
         self._graph = rule_graph(world.grid, moves)
-        self._moves = torch.as_tensor(moves)
-        self._succ = torch.as_tensor(successors(world.grid, moves))
-        self._unit = torch.as_tensor(_MOVES, dtype=torch.float64)
-        self._hops = torch.zeros((0, world.grid.count), dtype=torch.float64)  # [G, B]
+        # numpy tables: the rule runs on numpy views of the step's tensors (see __call__).
+        self._moves = moves  # [B, 2]
+        self._succ = successors(world.grid, moves)  # [B, 2]
+        self._unit = np.asarray(_MOVES, dtype=np.float64)
+        self._hops = np.zeros((0, world.grid.count))  # [G, B]
 
-    def _hops_for(self, goal_ids: torch.Tensor) -> torch.Tensor:
+    def _hops_for(self) -> np.ndarray:
         """Hop distances to each registered goal's block, computed once per goal."""
         g = len(self.world.goals)
         if len(self._hops) < g:
@@ -141,7 +142,7 @@ class ExpertPolicy:
             # One BFS per goal on the reversed graph: distance from every block *to* the goal.
             new = shortest_path(self._graph.T.tocsr(), unweighted=True, indices=np.maximum(blocks, 0))
             new[blocks < 0] = np.inf
-            self._hops = torch.cat([self._hops, torch.as_tensor(new.reshape(-1, self.world.grid.count))])
+            self._hops = np.concatenate([self._hops, new.reshape(-1, self.world.grid.count)])
         return self._hops
 
     def __call__(self, positions: torch.Tensor, goal_ids: torch.Tensor) -> torch.Tensor:
@@ -150,7 +151,7 @@ class ExpertPolicy:
         Shapes:
             positions: [..., 2], goal_ids: [...] -> [..., 2]
         """
-        hops = self._hops_for(goal_ids).numpy()
+        hops = self._hops_for()
         v_bar = self.world.graph.sp(positions, goal_ids, self.world.v_max)
         speed = torch.linalg.vector_norm(v_bar, dim=-1, keepdim=True).numpy()
         block = self.world.block_of(positions).numpy()
@@ -158,11 +159,11 @@ class ExpertPolicy:
         # a microsecond or two where a torch op costs five. Same float operations, same order.
         pos, gid = positions.numpy(), goal_ids.numpy()
         b = np.maximum(block, 0)
-        succ = self._succ.numpy().take(b, axis=0)  # [..., 2]
+        succ = self._succ.take(b, axis=0)  # [..., 2]
         h = hops[gid[..., None], np.maximum(succ, 0)]
         h[succ < 0] = np.inf
         take_exit = h[..., 1] < h[..., 0]  # ties keep the lane/circulation move
-        d = self._unit.numpy().take(self._moves.numpy()[b, take_exit.view(np.uint8)], axis=0)
+        d = self._unit.take(self._moves[b, take_exit.view(np.uint8)], axis=0)
         # Sideways offset to the centre line through the block centre along d.
         offset = (np.floor(pos) + 0.5) - pos
         n = offset - (offset * d).sum(-1, keepdims=True) * d

@@ -26,6 +26,7 @@ import torch
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from sim.paths import VisibilityGraph  # noqa: E402
+from sim.warmup import warm_up  # noqa: E402
 
 SIZE = 32
 RADIUS = 0.3
@@ -124,6 +125,8 @@ def main() -> None:
     parser.add_argument("--build-reps", type=int, default=3)
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
+    # Load the compiled kernels first, so that no timed call pays numba's cache load (or compile).
+    warm_up()
     print(f"platform: {platform.platform()}; python {platform.python_version()}; "
           f"torch {torch.__version__}, {torch.get_num_threads()} thread(s); cpus {os.cpu_count()}")
     if args.road_sides:

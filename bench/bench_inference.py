@@ -144,8 +144,8 @@ def main() -> None:
         gid = torch.as_tensor(rng.integers(0, len(world.goals), size=n))
         with torch.inference_mode():
             v_bar = world.graph.sp(x, gid, world.v_max)
-            block = world.block_of(x)
-            offsets = (x - (torch.floor(x) + 0.5)).float()
+            block, offsets = world.grid.locate(x)
+            offsets = offsets.float()
             v_bar32 = v_bar.float()
             x32 = x.float()
             degree = float((peer.graph(x) >= 0).sum(1).float().mean()) if n > 1 else 0.0

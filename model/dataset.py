@@ -209,15 +209,14 @@ class StateRecorder:
         t, self._t = self._t, self._t + 1
         if t % self.every:
             return
-        block = self.world.block_of(positions)
+        block, offset = self.world.grid.locate(positions)
         keep = alive & (block >= 0)
         if not keep.any():
             return
         x, g = positions[keep], goal_ids[keep]
         v_bar = self.world.graph.sp(x, g, self.world.v_max)
         target = self.expert(x, g)
-        offset = x - (torch.floor(x) + 0.5)
-        self._parts.append(Samples(block[keep], offset.float(), v_bar.float(), target.float()))
+        self._parts.append(Samples(block[keep], offset[keep].float(), v_bar.float(), target.float()))
 
     def samples(self) -> Samples:
         return Samples.cat(self._parts)

@@ -61,8 +61,7 @@ class LearnedPolicy:
         world = self.world
         with torch.inference_mode():
             v_bar = world.graph.sp(positions, goal_ids, world.v_max)
-            block = world.block_of(positions)
-            offsets = positions - (torch.floor(positions) + 0.5)
+            block, offsets = world.grid.locate(positions)
             v = self.net.query(self.hidden, block, offsets.to(self._dtype), v_bar.to(self._dtype),
                                v_max=world.v_max, weights=self._weights)
         # Clamp again in float64: float32 rounding can leave |v| a few ulps above v_max.

@@ -12,8 +12,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from enum import IntEnum
+from functools import cached_property
 
 import numpy as np
+import torch
 
 # Neighbour slot order used everywhere (GRNN concatenation, rules): E, N, W, S.
 DIRECTIONS = np.array([[1, 0], [0, 1], [-1, 0], [0, -1]], dtype=np.int64)
@@ -124,16 +126,36 @@ class BlockGrid:
     def count(self) -> int:
         return len(self.coords)
 
-    def block_of(self, points: np.ndarray) -> np.ndarray:
-        """Block id of each point, -1 outside the map or on an occupied block.
+    @cached_property
+    def _index_tensor(self) -> torch.Tensor:
+        return torch.from_numpy(self.index.copy())  # [W, H]; the numpy array is read-only
+
+    def locate(self, positions):
+        """The rule's input position: ``x -> (block of I(x), x − I(x))``, ``I(x) = floor(x) + 0.5``.
+
+        The one place that maps positions to blocks (DESIGN §2, §6): the learned rule, the
+        expert, the episode's arrival test, demonstrations and the service all call it.
+
+        Args:
+            positions: a tensor, or anything numpy reads (then numpy arrays come back).
+
+        Returns:
+            ``(block, offset)``: the block id (-1 outside the map or on an occupied block) and
+            the offset from that block's centre (also where the block is -1).
 
         Shapes:
-            points: [..., 2] -> [...] int64
+            positions: [..., 2] -> block [...] int64, offset [..., 2] (the positions' dtype)
         """
-        cell = np.floor(np.asarray(points, dtype=np.float64)).astype(np.int64)
-        i, j = cell[..., 0], cell[..., 1]
-        inside = (i >= 0) & (i < self.width) & (j >= 0) & (j < self.height)
-        return np.where(inside, self.index[np.where(inside, i, 0), np.where(inside, j, 0)], -1)
+        if not torch.is_tensor(positions):
+            block, offset = self.locate(torch.as_tensor(np.asarray(positions, dtype=np.float64)))
+            return block.numpy(), offset.numpy()
+        floor = torch.floor(positions)
+        cell = floor.long()
+        i = cell[..., 0].clamp(0, self.width - 1)
+        j = cell[..., 1].clamp(0, self.height - 1)
+        inside = (cell[..., 0] == i) & (cell[..., 1] == j)
+        block = torch.where(inside, self._index_tensor[i, j], -1)
+        return block, positions - (floor + 0.5)
 
     def cell_types(self) -> np.ndarray | None:
         """Road-map cell types, or None if this is not a road map.

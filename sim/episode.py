@@ -135,7 +135,7 @@ class Episode:
         r = scenario.agent.radius
         starts = torch.tensor([g.start for g in scenario.groups], dtype=torch.float64)  # [G, 2]
         self.goal_ids = world.add_goals(np.array([g.goal for g in scenario.groups], dtype=np.float64))  # [G]
-        self._goal_blocks = world.block_of(world.goals[self.goal_ids])  # [G]
+        self._goal_blocks = world.grid.locate(world.goals[self.goal_ids])[0]  # [G]
         self._cap = torch.tensor([g.count or horizon * n_slots for g in scenario.groups])  # [G]
         n_groups = len(starts)
 
@@ -209,7 +209,7 @@ class Episode:
         self._min_sep = torch.minimum(self._min_sep, sep)
         self._collisions += overlaps
 
-        arrived = alive & (world.block_of(pos) == self._goal_blocks[group])
+        arrived = alive & (world.grid.locate(pos)[0] == self._goal_blocks[group])
         if arrived.any():
             e_a, s_a = torch.nonzero(arrived, as_tuple=True)
             self._done.append((e_a, self._birth[e_a, s_a], self._sd0[e_a, s_a], torch.full_like(e_a, t + 1)))

@@ -138,7 +138,7 @@ class ExpertPolicy:
         """Hop distances to each registered goal's block, computed once per goal."""
         g = len(self.world.goals)
         if len(self._hops) < g:
-            blocks = self.world.grid.block_of(self.world.goals[len(self._hops):].numpy())
+            blocks = self.world.grid.locate(self.world.goals[len(self._hops):].numpy())[0]
             # One BFS per goal on the reversed graph: distance from every block *to* the goal.
             new = shortest_path(self._graph.T.tocsr(), unweighted=True, indices=np.maximum(blocks, 0))
             new[blocks < 0] = np.inf
@@ -154,7 +154,8 @@ class ExpertPolicy:
         hops = self._hops_for()
         v_bar = self.world.graph.sp(positions, goal_ids, self.world.v_max)
         speed = torch.linalg.vector_norm(v_bar, dim=-1, keepdim=True).numpy()
-        block = self.world.block_of(positions).numpy()
+        block, centre_offset = self.world.grid.locate(positions)
+        block = block.numpy()
         # The rule on numpy views of the same tensors: on a few hundred agents a numpy op costs
         # a microsecond or two where a torch op costs five. Same float operations, same order.
         pos, gid = positions.numpy(), goal_ids.numpy()
@@ -165,7 +166,7 @@ class ExpertPolicy:
         take_exit = h[..., 1] < h[..., 0]  # ties keep the lane/circulation move
         d = self._unit.take(self._moves[b, take_exit.view(np.uint8)], axis=0)
         # Sideways offset to the centre line through the block centre along d.
-        offset = (np.floor(pos) + 0.5) - pos
+        offset = -centre_offset.numpy()  # I(x) − x, exactly
         n = offset - (offset * d).sum(-1, keepdims=True) * d
         v = speed * d + self.centring * n
         off_grid = block < 0

@@ -35,9 +35,6 @@ class World:
     graph: VisibilityGraph
     goals: torch.Tensor = field(default_factory=lambda: torch.zeros((0, 2), dtype=torch.float64))
 
-    def __post_init__(self) -> None:
-        self._index = torch.from_numpy(self.grid.index.copy())  # [W, H] block id per grid position
-
     @classmethod
     def build(cls, spec: Map, radius: float = 0.3, v_max: float = 0.2) -> World:
         grid = BlockGrid.from_map(spec)
@@ -60,19 +57,6 @@ class World:
         ids = torch.as_tensor(self.graph.add_goals(np.asarray(goals, dtype=np.float64).reshape(-1, 2)))
         self.goals = torch.as_tensor(self.graph.goals)
         return ids
-
-    def block_of(self, positions: torch.Tensor) -> torch.Tensor:
-        """Block id of each position (-1 outside free blocks).
-
-        Shapes:
-            positions: [..., 2] -> [...] int64
-        """
-        index = self._index
-        cell = torch.floor(positions).long()
-        i = cell[..., 0].clamp(0, self.grid.width - 1)
-        j = cell[..., 1].clamp(0, self.grid.height - 1)
-        inside = (cell[..., 0] == i) & (cell[..., 1] == j)
-        return torch.where(inside, index[i, j], -1)
 
 
 def clamp_speed(v: torch.Tensor, v_max: float, eps: float = 1e-9) -> torch.Tensor:

@@ -147,8 +147,8 @@ class MapService:
         if m.net is None:
             return clamp_speed(v_bar, v_max)
         dtype = m.hidden.dtype
-        block = m.world.block_of(positions) if block is None else block
-        offsets = positions - (torch.floor(positions) + 0.5)
+        located, offsets = m.world.grid.locate(positions)
+        block = located if block is None else block
         with torch.inference_mode():
             v = m.net.query(m.hidden, block, offsets.to(dtype), v_bar.to(dtype), v_max=v_max)
         # Clamp again in float64: float32 rounding can leave |v| a few ulps above v_max.

@@ -58,7 +58,7 @@ def _agents(world, n, seed=0, dtype=torch.float32):
     x = torch.rand((n, 2), generator=g, dtype=torch.float64) * 6
     gid = torch.randint(len(world.goals), (n,), generator=g)
     v_bar = world.graph.sp(x, gid, world.v_max)
-    block = world.block_of(x)
+    block = world.grid.locate(x)[0]
     return x, block, (x - torch.floor(x) - 0.5).to(dtype), v_bar.to(dtype)
 
 

@@ -49,13 +49,13 @@ def test_recorder_labels_alive_on_grid_states_with_the_expert_every_nth_step(plu
         recorder(pos, gid, alive)
     want = []
     for pos, gid, alive in steps[::2]:  # steps 0 and 2
-        keep = alive & (plus_world.block_of(pos) >= 0)
+        keep = alive & (plus_world.grid.locate(pos)[0] >= 0)
         x, goal = pos[keep], gid[keep]
         want.append((x, plus_world.graph.sp(x, goal, plus_world.v_max), expert(x, goal)))
     got = recorder.samples()
     x = torch.cat([w[0] for w in want])
     assert len(got) == len(x) > 0
-    assert torch.equal(got.block, plus_world.block_of(x))
+    assert torch.equal(got.block, plus_world.grid.locate(x)[0])
     assert torch.allclose(got.offset.double(), x - torch.floor(x) - 0.5, atol=1e-6)
     assert torch.allclose(got.v_bar.double(), torch.cat([w[1] for w in want]), atol=1e-6)
     assert torch.allclose(got.target.double(), torch.cat([w[2] for w in want]), atol=1e-6)

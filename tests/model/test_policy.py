@@ -31,7 +31,7 @@ def test_off_the_block_grid_falls_back_to_the_baseline(plus_world, make_net):
     # Inside the four corner buildings and outside the map.
     x = torch.tensor([[0.5, 0.5], [5.2, 1.1], [1.0, 5.0], [4.5, 4.5], [-0.5, 3.0], [3.0, 6.5]], dtype=torch.float64)
     gid = torch.tensor([0, 1, 2, 0, 1, 2])
-    assert torch.all(plus_world.block_of(x) < 0)
+    assert torch.all(plus_world.grid.locate(x)[0] < 0)
     assert torch.allclose(policy(x, gid), base(x, gid), atol=1e-7)
 
 
@@ -42,7 +42,7 @@ def test_on_the_grid_it_is_the_rfu(plus_world, make_net):
     gid = torch.tensor([0, 1, 2])
     v_bar = plus_world.graph.sp(x, gid, plus_world.v_max)
     with torch.no_grad():
-        want = net.query(net.hidden_states(plus_world.grid), plus_world.block_of(x),
+        want = net.query(net.hidden_states(plus_world.grid), plus_world.grid.locate(x)[0],
                          (x - torch.floor(x) - 0.5).float(), v_bar.float(), v_max=plus_world.v_max)
     got = policy(x, gid)
     assert torch.allclose(got, want.double(), atol=1e-7)

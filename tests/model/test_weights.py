@@ -41,7 +41,7 @@ def test_round_trip_gives_identical_outputs(saved, plus_world):
     loaded, meta = load(directory)
     assert loaded.config == GRNNConfig(k=4, aggregate="sum") and not loaded.training
     x = torch.rand(50, 2) * 6
-    block = plus_world.block_of(x.double())
+    block = plus_world.grid.locate(x.double())[0]
     v_bar = torch.rand(50, 2) * 0.2
     with torch.no_grad():
         a = net.query(net.hidden_states(plus_world.grid), block, x % 1 - 0.5, v_bar, v_max=0.2)

@@ -39,21 +39,22 @@ def test_neighbours_are_symmetric():
 
 
 @given(st.floats(0, 6, exclude_max=True), st.floats(0, 4, exclude_max=True))
-def test_block_of_round_trips(x, y):
+def test_locate_round_trips(x, y):
     grid = BlockGrid.build(6, 4, OBSTACLES)
-    b = grid.block_of(np.array([x, y]))
+    b, offset = grid.locate(np.array([x, y]))
     free = grid.free[int(np.floor(x)), int(np.floor(y))]
     if not free:
         assert b == -1
         return
     centre = grid.centres[b]
     assert np.allclose(centre, np.floor([x, y]) + 0.5)  # I(x) = floor(x) + 0.5
-    assert grid.block_of(centre) == b  # I(I(x)) = I(x)
+    assert np.array_equal(offset, np.array([x, y]) - centre)  # x − I(x)
+    assert grid.locate(centre)[0] == b  # I(I(x)) = I(x)
 
 
-def test_block_of_outside_is_minus_one():
+def test_locate_outside_is_minus_one():
     grid = BlockGrid.build(6, 4, OBSTACLES)
-    assert grid.block_of(np.array([[-0.1, 1], [6, 1], [1, 4.2], [2.5, 0.5]])).tolist() == [-1, -1, -1, -1]
+    assert grid.locate(np.array([[-0.1, 1], [6, 1], [1, 4.2], [2.5, 0.5]]))[0].tolist() == [-1, -1, -1, -1]
 
 
 def test_narrow_blocks():

@@ -76,7 +76,7 @@ def test_accessors_show_the_live_state(world_spec):
     alive = episode.alive
     assert bool(alive.any())
     # Alive agents stand in free space, and their last desired velocity is the policy's.
-    assert bool((world.block_of(episode.positions)[alive] >= 0).all())
+    assert bool((world.grid.locate(episode.positions)[0][alive] >= 0).all())
     assert bool((episode.desired[~alive] == 0).all())
     assert episode.group[alive].max() < len(spec.groups)
     result = episode.result()

@@ -81,8 +81,8 @@ def test_expert_moves_along_an_allowed_direction():
     free = world.graph.is_free(pts)
     pts = pts[free]
     v = _expert_moves(world, pts).numpy()
-    blocks = world.grid.block_of(pts)
-    goal_block = world.grid.block_of(world.goals[0].numpy())
+    blocks = world.grid.locate(pts)[0]
+    goal_block = world.grid.locate(world.goals[0].numpy())[0]
     for p, vel, b in zip(pts, v, blocks):
         if b == goal_block:
             continue

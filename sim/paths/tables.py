@@ -5,9 +5,12 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from sim import geometry as geo
-from sim import visibility as vis
-from sim.kernels.route import route as route_kernel
+import sim.paths.geometry as geo
+from sim.paths._route_kernel import route as route_kernel
+from sim.paths.box_index import BoxIndex
+from sim.paths.cells import free_cells, pad_pairs, pieces_per_block, points_per_block, reaching_rects
+from sim.paths.ragged import GridCsr, expand_ranges, unique
+from sim.paths.trace import AMBIGUOUS, VISIBLE, Traced, trace
 
 NEVER, ALWAYS, MAYBE = 0, 1, 2
 _SHADOW_EPS = 1e-6  # shadows are cast by rectangles shrunk this much, so grazing stays visible
@@ -28,7 +31,7 @@ class BlockVisibility:
     - MAYBE: otherwise, with the rectangles meeting some hull as the only ones to test.
 
     ``classify`` finds the status of every (block, target) pair by tracing each target's
-    visibility through the block grid (``sim.visibility``), so its cost follows what the
+    visibility through the block grid (``sim.paths.trace``), so its cost follows what the
     targets see; the few pairs it cannot settle within rounding get the exact hull test. It
     keeps the pairs that are not NEVER, sorted by block then target. The rectangle lists of
     MAYBE pairs are found when a goal's rows need them (``ListCache``), with the same kernel
@@ -53,22 +56,22 @@ class BlockVisibility:
         self.rects = geo.config_rects(obstacles, width, height, radius)
         every = np.concatenate([self.rects, geo.inflate(geo.wall_rects(width, height), radius)])
         # Rectangles reaching into a block: the only ones its points can be inside of.
-        blk, rect = _reaching(squares, every, self.lut, width, height)
-        self.block_rects = _pad_pairs(blk, rect, len(self.ij), geo.inflate(every, -geo.EPS))
-        self.cell_block, self.cells = _free_cells(squares, every, blk, rect)
+        blk, rect = reaching_rects(squares, every, self.lut, width, height)
+        self.block_rects = pad_pairs(blk, rect, len(self.ij), geo.inflate(every, -geo.EPS))
+        self.cell_block, self.cells = free_cells(squares, every, blk, rect)
         count = np.bincount(self.cell_block, minlength=len(self.ij))
         self.cell_start, self.cell_count = np.cumsum(count) - count, count
         # Tracing runs on super-blocks of _TRACE x _TRACE blocks: coordinates scaled by a power
         # of two are exact, and ``u`` does not change with scale.
         self._tw, self._th = -(-width // _TRACE), -(-height // _TRACE)
         ij = self.ij[self.cell_block] // _TRACE
-        self._cells = vis.GridCsr.build(self._tw * self._th, ij[:, 0] * self._th + ij[:, 1],
-                                        self.cells / _TRACE, self.cell_block)
+        self._cells = GridCsr.build(self._tw * self._th, ij[:, 0] * self._th + ij[:, 1],
+                                    self.cells / _TRACE, self.cell_block)
         self.shrunk = geo.inflate(self.rects, -geo.EPS)
-        self._pieces = _pieces(self.shrunk / _TRACE, geo.inflate(self.rects, -_SHADOW_EPS) / _TRACE,
-                               self._tw, self._th)
-        self._index = geo.BoxIndex(self.shrunk)
-        self._raw_index = geo.BoxIndex(self.rects)
+        self._pieces = pieces_per_block(self.shrunk / _TRACE, geo.inflate(self.rects, -_SHADOW_EPS) / _TRACE,
+                                        self._tw, self._th)
+        self._index = BoxIndex(self.shrunk)
+        self._raw_index = BoxIndex(self.rects)
 
     def classify(self, targets: np.ndarray, points: np.ndarray | None = None) -> dict[str, np.ndarray]:
         """The status of every (free block, target) pair that is not NEVER.
@@ -85,8 +88,8 @@ class BlockVisibility:
         """
         free_t = self.is_free(targets)
         symmetric = points is targets
-        pts = None if points is None else _point_csr(points / _TRACE, self._tw, self._th)
-        tr = vis.trace(self._tw, self._th, targets / _TRACE, free_t, self._pieces, self._cells, self.cell_count,
+        pts = None if points is None else points_per_block(points / _TRACE, self._tw, self._th)
+        tr = trace(self._tw, self._th, targets / _TRACE, free_t, self._pieces, self._cells, self.cell_count,
                        pts, symmetric)
         always = tr.whole.copy()
         unsure = np.flatnonzero(tr.unsure)
@@ -97,12 +100,12 @@ class BlockVisibility:
             out["visible"] = self._mutual(targets, tr) if symmetric else self._seen(targets, points, tr)
         return out
 
-    def _seen(self, targets: np.ndarray, points: np.ndarray, tr: vis.Traced) -> np.ndarray:
+    def _seen(self, targets: np.ndarray, points: np.ndarray, tr: Traced) -> np.ndarray:
         """``geometry.visible(targets[:, None], points[None], rects)`` from the traced states."""
         n_p = len(points)
         t, p = tr.point_target, tr.point
-        seen = tr.point_state == vis.VISIBLE
-        ask = np.flatnonzero(tr.point_state == vis.AMBIGUOUS)
+        seen = tr.point_state == VISIBLE
+        ask = np.flatnonzero(tr.point_state == AMBIGUOUS)
         if len(ask):
             seen[ask] = ~self._segments_hit(targets[t[ask]], points[p[ask]])
         out = np.zeros((len(targets), n_p), dtype=bool)
@@ -121,12 +124,12 @@ class BlockVisibility:
         inside[qi[geo.point_in_rect(points[qi], self.rects[r], geo.EPS)]] = True
         return geo.points_free(points, np.zeros((0, 4)), self.width, self.height, self.radius) & ~inside
 
-    def _mutual(self, points: np.ndarray, tr: vis.Traced) -> np.ndarray:
+    def _mutual(self, points: np.ndarray, tr: Traced) -> np.ndarray:
         """``geometry.mutual_visibility(points, rects)`` from the traced states, ties by the kernel."""
         n = len(points)
         i, j = tr.point_target, tr.point  # each pair once, from its lower end
-        seen = tr.point_state == vis.VISIBLE
-        ask = np.flatnonzero(tr.point_state == vis.AMBIGUOUS)  # ties, or two quadrants that disagree
+        seen = tr.point_state == VISIBLE
+        ask = np.flatnonzero(tr.point_state == AMBIGUOUS)  # ties, or two quadrants that disagree
         if len(ask):
             seen[ask] = ~self._segments_hit(points[i[ask]], points[j[ask]])
         out = np.zeros((n, n), dtype=bool)
@@ -162,7 +165,7 @@ class BlockVisibility:
             ``count`` [P] and the flat rectangle indices, ascending within each pair.
         """
         n_r = max(1, len(self.rects))
-        own, c = vis.expand(self.cell_start[blocks], self.cell_count[blocks])
+        own, c = expand_ranges(self.cell_start[blocks], self.cell_count[blocks])
         tg = targets[target[own]]
         lo, hi = np.minimum(self.cells[c, :2], tg), np.maximum(self.cells[c, 2:], tg)
         qi, r = self._index.query(np.concatenate([lo, hi], axis=1))
@@ -171,7 +174,7 @@ class BlockVisibility:
         ok = ((lo[qi, 0] <= s[:, 2]) & (s[:, 0] <= hi[qi, 0]) & (lo[qi, 1] <= s[:, 3]) & (s[:, 1] <= hi[qi, 1]))
         qi, r = qi[ok], r[ok]
         hit = geo.cone_hits_rect(self.cells[c[qi]], tg[qi], self.shrunk[r])
-        key = vis.unique(own[qi[hit]] * n_r + r[hit])
+        key = unique(own[qi[hit]] * n_r + r[hit])
         return np.bincount(key // n_r, minlength=len(blocks)), key % n_r
 
     def rows(self, goal: np.ndarray, goal_dist: np.ndarray, vertices: np.ndarray,
@@ -231,14 +234,14 @@ class BlockVisibility:
         count[g_at], start[g_at] = g_count, np.cumsum(g_count) - g_count + len(vertex_lists.pool)
         pool = np.concatenate([vertex_lists.pool, g_rects])
         return {"length": np.bincount(block[keep], minlength=n_b), "target": target[keep],
-                "n_rects": count, "rects": pool[_ranges(start, count)]}
+                "n_rects": count, "rects": pool[expand_ranges(start, count)[1]]}
 
     def pack(self, rows: list[dict[str, np.ndarray]], goals: np.ndarray,
              goal_dist: np.ndarray, vertices: np.ndarray) -> dict[str, np.ndarray]:
         """Concatenate every goal's rows (row ``g * B + b``) into the tables ``query`` reads.
 
         The tables are contiguous int64 / float64 numpy arrays, the layout the compiled
-        kernel (``sim.kernels.route``) is specialised for; ``goals``, ``vertices``,
+        kernel (``sim.paths._route_kernel``) is specialised for; ``goals``, ``vertices``,
         ``goal_dist`` and ``rects`` serve the exact fallback for points off the free blocks.
 
         Shapes:
@@ -273,7 +276,7 @@ class BlockVisibility:
             gid: goal ids (int64), already checked to be in range.
 
         Returns:
-            ``(sd, waypoint)`` as ``sim.kernels.route.route`` gives them, as tensors.
+            ``(sd, waypoint)`` as ``sim.paths._route_kernel.route`` gives them, as tensors.
 
         Shapes: x [N, 2], gid [N] -> [N], [N, 2]
         """
@@ -302,7 +305,7 @@ class ListCache:
 
     def get(self, pairs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``count`` and ``start`` (into ``pool``) of each pair's list. Shapes: [n] -> [n], [n]."""
-        new = vis.unique(pairs[self.count[pairs] < 0])
+        new = unique(pairs[self.count[pairs] < 0])
         if len(new):
             count, rects = self.blocks.hull_rects(self.classes["block"][new], self.classes["target"][new],
                                                   self.targets)
@@ -310,123 +313,3 @@ class ListCache:
             self.start[new] = np.cumsum(count) - count + len(self.pool)
             self.pool = np.concatenate([self.pool, rects])
         return self.count[pairs], self.start[pairs]
-
-
-def _reaching(squares: np.ndarray, every: np.ndarray, lut: np.ndarray, width: int,
-              height: int) -> tuple[np.ndarray, np.ndarray]:
-    """(free block, rectangle) pairs where the rectangle reaches into the block by more than EPS.
-
-    Shapes: squares [B, 4], every [R, 4] -> [m], [m] sorted by block, then rectangle
-    """
-    i0 = np.clip(np.floor(every[:, 0]) - 1, 0, width).astype(np.int64)
-    i1 = np.clip(np.ceil(every[:, 2]) + 1, 0, width).astype(np.int64)
-    j0 = np.clip(np.floor(every[:, 1]) - 1, 0, height).astype(np.int64)
-    j1 = np.clip(np.ceil(every[:, 3]) + 1, 0, height).astype(np.int64)
-    r, i = vis.expand(i0, i1 - i0)
-    k, j = vis.expand(j0[r], (j1 - j0)[r])
-    r, i = r[k], i[k]
-    blk = lut[i * height + j]
-    r, blk = r[blk >= 0], blk[blk >= 0]
-    sq, ev = squares[blk], every[r]
-    ok = ((ev[:, :2] + geo.EPS < sq[:, 2:]) & (ev[:, 2:] - geo.EPS > sq[:, :2])).all(-1)
-    r, blk = r[ok], blk[ok]
-    order = np.lexsort((r, blk))
-    return blk[order], r[order]
-
-
-def _pad_pairs(blk: np.ndarray, rect: np.ndarray, n_blocks: int, values: np.ndarray) -> np.ndarray:
-    """Gather ``values[rect]`` per block into rows padded with ``EMPTY_RECT``, in pair order.
-
-    Shapes: blk [m], rect [m] (sorted by block), values [R, 4] -> [B, M, 4]
-    """
-    count = np.bincount(blk, minlength=n_blocks)
-    out = np.tile(np.array(geo.EMPTY_RECT), (n_blocks, max(1, count.max(initial=0)), 1))
-    out[blk, np.arange(len(blk)) - (np.cumsum(count) - count)[blk]] = values[rect]
-    return out
-
-
-def _free_cells(squares: np.ndarray, every: np.ndarray, blk: np.ndarray,
-                rect: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Cut each block's free part (square minus the rectangles reaching in) into cells.
-
-    Cuts run along every rectangle edge inside the square; free grid cells in a column are
-    merged, which leaves one cell for a plain block and at most a few at corners. A block
-    that no rectangle reaches is one cell; the others are done together, padded.
-
-    Shapes: squares [B, 4], every [R, 4], pairs [m] -> cell_block [C], cells [C, 4]
-    """
-    n_b = len(squares)
-    count = np.bincount(blk, minlength=n_b)
-    busy = np.flatnonzero(count)
-    width = max(1, count.max(initial=0))
-    slot = np.arange(len(blk)) - (np.cumsum(count) - count)[blk]
-    rects = np.full((n_b, width, 4), np.nan)
-    rects[blk, slot] = every[rect]
-    rects, sq = rects[busy], squares[busy]
-
-    def cuts(lo, hi, edges):
-        inner = np.where((edges > lo[:, None]) & (edges < hi[:, None]), edges, np.inf)
-        c = np.sort(np.concatenate([lo[:, None], hi[:, None], inner], axis=1), axis=1)
-        c[:, 1:][c[:, 1:] == c[:, :-1]] = np.inf
-        return np.sort(c, axis=1)
-
-    xs = cuts(sq[:, 0], sq[:, 2], rects[:, :, [0, 2]].reshape(len(busy), 2 * width))
-    ys = cuts(sq[:, 1], sq[:, 3], rects[:, :, [1, 3]].reshape(len(busy), 2 * width))
-    mx = (xs[:, :-1] + xs[:, 1:]) / 2
-    my = (ys[:, :-1] + ys[:, 1:]) / 2
-    px, py, box = mx[:, :, None, None], my[:, None, :, None], rects[:, None, None]
-    inside = (px > box[..., 0]) & (px < box[..., 2]) & (py > box[..., 1]) & (py < box[..., 3])
-    free = ~inside.any(-1) & np.isfinite(mx)[:, :, None] & np.isfinite(my)[:, None, :]
-    prev = np.zeros_like(free)
-    prev[:, :, 1:] = free[:, :, :-1]
-    nxt = np.zeros_like(free)
-    nxt[:, :, :-1] = free[:, :, 1:]
-    b, cx, y0 = np.nonzero(free & ~prev)
-    _, _, y1 = np.nonzero(free & ~nxt)
-    cells = np.stack([xs[b, cx], ys[b, y0], xs[b, cx + 1], ys[b, y1 + 1]], axis=1)
-    plain = np.flatnonzero(count == 0)
-    cell_block = np.concatenate([plain, busy[b]])
-    cells = np.concatenate([squares[plain], cells])
-    order = np.argsort(cell_block, kind="stable")
-    return cell_block[order], cells[order]
-
-
-def _pieces(rects: np.ndarray, inner: np.ndarray, width: int, height: int) -> vis.GridCsr:
-    """Per grid block, the positive-area parts of ``rects`` in it, each with the part of ``inner``.
-
-    Shapes: rects [R, 4], inner [R, 4] (inside rects) -> rows [N, 8]
-    """
-    i0 = np.clip(np.floor(rects[:, 0]), 0, width).astype(np.int64)
-    i1 = np.clip(np.ceil(rects[:, 2]), 0, width).astype(np.int64)
-    j0 = np.clip(np.floor(rects[:, 1]), 0, height).astype(np.int64)
-    j1 = np.clip(np.ceil(rects[:, 3]), 0, height).astype(np.int64)
-    r, i = vis.expand(i0, np.maximum(i1 - i0, 0))
-    k, j = vis.expand(j0[r], np.maximum(j1 - j0, 0)[r])
-    r, i = r[k], i[k]
-    lo, hi = np.stack([i, j], axis=1), np.stack([i + 1, j + 1], axis=1)
-    box = np.concatenate([np.maximum(rects[r, :2], lo), np.minimum(rects[r, 2:], hi),
-                          np.maximum(inner[r, :2], lo), np.minimum(inner[r, 2:], hi)], axis=1)
-    ok = (box[:, 2] > box[:, 0]) & (box[:, 3] > box[:, 1])
-    return vis.GridCsr.build(width * height, (i * height + j)[ok], box[ok], r[ok])
-
-
-def _point_csr(points: np.ndarray, width: int, height: int) -> vis.GridCsr:
-    """Per grid block, the points lying in the closed block (a point on an edge is in two)."""
-    own, cand = [], []
-    for di in (0, 1):
-        for dj in (0, 1):
-            i = np.floor(points[:, 0]).astype(np.int64) - di
-            j = np.floor(points[:, 1]).astype(np.int64) - dj
-            x, y = points[:, 0], points[:, 1]
-            ok = ((i >= 0) & (i < width) & (j >= 0) & (j < height)
-                  & (x >= i) & (x <= i + 1) & (y >= j) & (y <= j + 1))
-            own.append(np.flatnonzero(ok))
-            cand.append((i * height + j)[ok])
-    own, cand = np.concatenate(own), np.concatenate(cand)
-    return vis.GridCsr.build(width * height, cand, points[own], own)
-
-
-def _ranges(start: np.ndarray, count: np.ndarray) -> np.ndarray:
-    """Flatten ragged ranges: ``concat(arange(s, s + c))``. Shapes: [n] -> [S]."""
-    offset = np.cumsum(count) - count
-    return np.repeat(start - offset, count) + np.arange(count.sum())

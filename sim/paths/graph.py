@@ -1,24 +1,6 @@
-"""Shortest paths for disc agents among axis-aligned rectangles: ``SD`` and ``SP`` (DESIGN §4).
+"""``VisibilityGraph``: the graph over inflated corners, per-goal distances and the per-step query.
 
-Definitions (fixed here; every other module relies on them):
-
-- *Configuration-space obstacles*: each obstacle inflated by the radius ``r`` on every side,
-  square corners (the corner ``(x0, y0)`` moves to ``(x0 - r, y0 - r)``). Free configuration
-  space is ``[r, W - r] x [r, H - r]`` minus the open interiors of the inflated rectangles.
-  A point on an inflated edge is free and a segment along one is clear; interiors are tested
-  shrunk by ``sim.geometry.EPS`` (1e-9) so grazing counts as visible. Zero-width gaps are
-  closed: where two inflated rectangles share an edge, or one is flush with the shrunk
-  boundary (e.g. radius 0 and an obstacle touching the wall), a thin *seam* rectangle covers
-  the shared edge (``geometry.seams``); only exact corner-to-corner contact stays passable.
-- *Graph vertices*: inflated corners lying in free space (corners strictly inside another
-  inflated rectangle or outside the shrunk map are dropped). Edges join mutually visible
-  vertices, weighted by Euclidean length.
-- ``SD(x, g)``: the shortest collision-free distance; ``inf`` when ``x`` or ``g`` is not free
-  or no path exists; the straight segment when ``g`` is visible from ``x``.
-- ``SP(x, g, v_max)``: the unit direction to the next waypoint (``g`` if visible, else the
-  vertex ``v`` visible from ``x`` minimising ``|x - v| + D_g(v)``) times
-  ``min(v_max, SD(x, g))``: agents slow down only near the goal, not at corners. Zero when
-  ``SD`` is 0 or inf.
+The definitions of ``SD`` and ``SP`` are in ``sim.paths``' docstring.
 
 The per-step hot path (``sd``/``sp``) avoids the dense agents x targets x rectangles test.
 Per free block ``b`` and goal ``g`` it keeps a short list of targets (``g`` itself and the
@@ -29,7 +11,7 @@ dense test.
 
 Building costs what the targets see, not (vertices x blocks x rectangles): the visibility
 graph and the block tables come from one trace of every vertex's view through the block grid
-(``sim.visibility``), and ``D_g`` from one Dijkstra per registered goal; no all-pairs vertex
+(``sim.paths.trace``), and ``D_g`` from one Dijkstra per registered goal; no all-pairs vertex
 distance matrix is kept.
 """
 
@@ -40,9 +22,9 @@ import torch
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from sim import geometry as geo
-from sim.blockvis import BlockVisibility, ListCache
-from sim.kernels.route import toward
+import sim.paths.geometry as geo
+from sim.paths._route_kernel import toward
+from sim.paths.tables import BlockVisibility, ListCache
 
 _CHUNK = 1 << 21  # elements per dense intermediate in `distance`; keeps memory ~16 MiB
 
@@ -250,7 +232,7 @@ class VisibilityGraph:
         base = torch.cat([torch.zeros(len(x), 1, dtype=x.dtype), t["goal_dist"][gid]], 1)
         seen = geo.visible(x[:, None], targets, t["rects"])
         free = geo.points_free(x, t["rects"], self.width, self.height, self.radius)
-        return geo_pick(x, targets, base, ~seen, free)
+        return _best_target(x, targets, base, ~seen, free)
 
     def sd(self, points: torch.Tensor, goal_ids: torch.Tensor) -> torch.Tensor:
         """Shortest collision-free distance to each agent's goal.
@@ -270,8 +252,8 @@ class VisibilityGraph:
         return torch.from_numpy(v).reshape(points.shape)
 
 
-def geo_pick(x: torch.Tensor, targets: torch.Tensor, base: torch.Tensor,
-             blocked: torch.Tensor, free: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+def _best_target(x: torch.Tensor, targets: torch.Tensor, base: torch.Tensor,
+                 blocked: torch.Tensor, free: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """Pick the best visible target: ``SD = min |x - t| + base(t)`` and its argmin.
 
     Targets at the query point itself are skipped for the waypoint (an agent standing on a

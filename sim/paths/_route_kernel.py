@@ -1,4 +1,4 @@
-"""The per-step shortest-path query of ``sim.blockvis.BlockVisibility``: ``SD`` and waypoint per point.
+"""The per-step shortest-path query of ``sim.paths.tables.BlockVisibility``: ``SD`` and waypoint per point.
 
 ``route`` is one loop over the query points: find the point's free block, test it against the
 rectangles reaching into that block, then walk its block row of candidate entries (the goal or
@@ -10,10 +10,14 @@ are the same bits:
 - a distance is ``torch.linalg.vector_norm`` of the 2-vector ``(dx, dy)``, which torch's CPU
   kernel accumulates as ``sqrt(fma(dy, dy, dx * dx))`` (one rounding in the sum; a plain
   ``sqrt(dx * dx + dy * dy)`` or ``hypot`` differ in the last bit on ~8% of random vectors;
-  ``tests/sim/test_paths.py`` compares the two bit for bit);
-- the segment test is ``sim.geometry.segment_hits_rect`` with ``eps=0`` on rectangles that
+  ``tests/sim/paths/test_tables.py`` compares the two bit for bit);
+- the segment test is ``sim.paths.geometry.segment_hits_rect`` with ``eps=0`` on rectangles that
   are already shrunk, with IEEE division (``1 / 0 = inf``), hence ``error_model="numpy"``;
-- the free-space test is ``sim.geometry.points_free``.
+- the free-space test is ``sim.paths.geometry.points_free``.
+
+The helpers (``_fma``, ``_norm``, ``_hits``, ``_free``) stay in this file: numba's cache
+(``cache=True``) notices changes to the cached function's own file only, so a compiled callee
+in another file could go stale in the cache.
 """
 
 from __future__ import annotations
@@ -69,7 +73,7 @@ def _hits(px: float, py: float, qx: float, qy: float, x0: float, y0: float, x1: 
 @numba.njit(cache=True, error_model="numpy")
 def _free(px: float, py: float, width: int, height: int, radius: float, rects: np.ndarray,
           eps: float) -> bool:
-    """``sim.geometry.points_free`` of one point: inside the shrunk map, in no rectangle's interior."""
+    """``sim.paths.geometry.points_free`` of one point: inside the shrunk map, in no rectangle's interior."""
     lo = radius - eps
     if not (px >= lo and px <= width - lo and py >= lo and py <= height - lo):  # NaN fails too
         return False

@@ -1,4 +1,4 @@
-"""Exact visibility from many points at once, traced block by block (used by ``sim.blockvis``).
+"""Exact visibility from many points at once, traced block by block (for ``sim.paths.tables``).
 
 From a target ``t`` the plane is cut into four closed quadrants; in each, a ray is named by
 ``u = Y / (X + Y)`` in ``[0, 1]`` (``X, Y >= 0`` the coordinates relative to ``t`` with the
@@ -7,7 +7,7 @@ from the block on its left or the one below (rays are monotone in a quadrant), s
 rays that reach a block unblocked, its *window* (a union of ``u`` intervals), follows from its
 two neighbours' windows by removing the ``u`` ranges of the obstacle pieces inside them. Blocks
 are visited in order of L1 distance from ``t``'s block, one target and quadrant at a time, in
-compiled loops (``sim.kernels.visibility``); only blocks with a non-empty window are visited,
+compiled loops (``sim.paths._trace_kernel``); only blocks with a non-empty window are visited,
 so the work follows the visible area rather than the map's.
 
 Inside a block, a piece before a cell (left of it or below it, seen from ``t``) blocks exactly
@@ -25,42 +25,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim.kernels import visibility as kernels
-from sim.kernels.visibility import AMBIGUOUS, BLOCKED, VISIBLE
+import sim.paths._trace_kernel as kernel
+from sim.paths._trace_kernel import AMBIGUOUS, BLOCKED, VISIBLE
+from sim.paths.ragged import GridCsr
 
-__all__ = ["AMBIGUOUS", "BLOCKED", "VISIBLE", "GridCsr", "Traced", "expand", "trace", "unique"]
-
-
-@dataclass(frozen=True)
-class GridCsr:
-    """Items listed per grid block ``i * height + j``: ``data[start[g]:start[g] + count[g]]``."""
-
-    start: np.ndarray
-    count: np.ndarray
-    data: np.ndarray  # [N, k] float64 boxes (k = 4 or 8) or points (k = 2)
-    ids: np.ndarray  # [N] int64 caller's id of each item (for cells: the group it belongs to)
-
-    @classmethod
-    def build(cls, n_blocks: int, block: np.ndarray, data: np.ndarray, ids: np.ndarray) -> "GridCsr":
-        order = np.argsort(block, kind="stable")
-        count = np.bincount(block, minlength=n_blocks)
-        return cls(np.cumsum(count) - count, count, data[order], ids[order])
-
-
-def expand(start: np.ndarray, count: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Flatten ragged ranges: ``(i, start[i] + k)`` for ``k < count[i]``. Shapes: [n] -> [S], [S]."""
-    owner = np.repeat(np.arange(len(start)), count)
-    offset = np.cumsum(count) - count
-    return owner, np.repeat(start - offset, count) + np.arange(len(owner))
-
-
-def unique(a: np.ndarray) -> np.ndarray:
-    """Sorted distinct values, by one sort. Shapes: [n] -> [m].
-
-    ``np.unique`` is slower by two orders of magnitude on this numpy for integer keys.
-    """
-    srt = np.sort(a)
-    return srt[np.append(True, srt[1:] != srt[:-1])] if len(srt) else srt
+__all__ = ["AMBIGUOUS", "BLOCKED", "VISIBLE", "Traced", "trace"]
 
 
 @dataclass(frozen=True)
@@ -122,9 +91,9 @@ def trace(width: int, height: int, targets: np.ndarray, active: np.ndarray, piec
     # One signature for the compiled kernel (cached once): C-contiguous float64 / int64 / bool.
     f64 = lambda a: np.ascontiguousarray(a, dtype=np.float64)  # noqa: E731
     i64 = lambda a: np.ascontiguousarray(a, dtype=np.int64)  # noqa: E731
-    out = kernels.trace(int(width), int(height), f64(targets), np.ascontiguousarray(active, dtype=bool),
-                        i64(pieces.start), i64(pieces.count), f64(pieces.data), i64(cells.start), i64(cells.count),
-                        f64(cells.data), i64(cells.ids), i64(group_cells), i64(points.start), i64(points.count),
-                        f64(points.data), i64(points.ids), n_points, bool(symmetric), float(delta), float(delta9),
-                        int(rows))
+    out = kernel.trace(int(width), int(height), f64(targets), np.ascontiguousarray(active, dtype=bool),
+                       i64(pieces.start), i64(pieces.count), f64(pieces.data), i64(cells.start), i64(cells.count),
+                       f64(cells.data), i64(cells.ids), i64(group_cells), i64(points.start), i64(points.count),
+                       f64(points.data), i64(points.ids), n_points, bool(symmetric), float(delta), float(delta9),
+                       int(rows))
     return Traced(*out)

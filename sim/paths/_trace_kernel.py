@@ -1,4 +1,4 @@
-"""Compiled trace of ``sim.visibility``: each target's view, block by block, in L1 order.
+"""Compiled trace of ``sim.paths.trace``: each target's view, block by block, in L1 order.
 
 One target and quadrant at a time, the blocks at one L1 distance ``d`` from the target's block
 are the *items*; each holds two *windows* (the ``u`` intervals of the rays that reach it
@@ -6,7 +6,7 @@ unblocked past the 1e-6 and past the 1e-9 rectangles: kinds 0 and 1) as short so
 a pool. An item tests its cells and points against its windows, removes its pieces' ``u``
 ranges from them and hands what is left to the block on its right (rays through its right
 edge) and the one above (through its top edge); the next distance holds the blocks that got a
-1e-6 window. ``sim.visibility``'s docstring describes the geometry.
+1e-6 window. ``sim.paths.trace``'s docstring describes the geometry.
 
 Every number comes from the same float operations, in the same order, as the batched numpy
 form this replaces, so the tolerance decisions and the AMBIGUOUS / BLOCKED / VISIBLE states
@@ -16,6 +16,9 @@ Written for few reference-count updates: each is an atomic operation, and a help
 dozen arrays, called per cell, costs more in them than the cell's arithmetic. So the hot loops
 live in one function per target that owns every buffer, the two window pools are the halves of
 one array chosen by parity instead of swapped, and the helpers take scalars or a single array.
+
+The helpers stay in this file: numba's cache (``cache=True``) notices changes to the cached
+function's own file only, so a compiled callee in another file could go stale in the cache.
 """
 
 from __future__ import annotations

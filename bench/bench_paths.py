@@ -112,7 +112,7 @@ def road_builds(sides: list[int], reps: int) -> None:
             wall.append(time.perf_counter() - start)
             cpu.append(time.process_time() - start_cpu)
         pairs = len(graph._vertex_class["block"])
-        print(f"| {side}×{side} | {len(obstacles)} | {len(graph.vertices)} | {len(graph.blocks.ij):,} | {pairs:,} | "
+        print(f"| {side}×{side} | {len(obstacles)} | {len(graph.vertices)} | {graph.blocks.grid.count:,} | {pairs:,} | "
               f"{1e3 * np.median(wall):.0f} | {1e3 * np.median(cpu):.0f} |", flush=True)
 
 
@@ -152,7 +152,7 @@ def main() -> None:
     goals_s = time.perf_counter() - start
     t = graph._tensors
     print(f"map {name} {width}x{height}, {len(obstacles)} obstacle rectangles, radius {RADIUS}: {len(graph.vertices)} vertices, "
-          f"{len(graph.blocks.ij)} free blocks; entries {len(t['entry_xy'])}, "
+          f"{graph.blocks.grid.count} free blocks; entries {len(t['entry_xy'])}, "
           f"rect tests {len(t['test_rect'])}")
 
     rows = [("build (graph + block tables)", "-", f"{1e3 * build_s:.0f}", "-"),

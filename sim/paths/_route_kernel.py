@@ -86,7 +86,7 @@ def _free(px: float, py: float, width: int, height: int, radius: float, rects: n
 
 @numba.njit(cache=True, error_model="numpy")
 def route(x: np.ndarray, gid: np.ndarray, width: int, height: int, radius: float, rects: np.ndarray,
-          eps: float, lut: np.ndarray, block_rects: np.ndarray, row_start: np.ndarray,
+          eps: float, block_index: np.ndarray, block_rects: np.ndarray, row_start: np.ndarray,
           row_length: np.ndarray, entry_xy: np.ndarray, entry_base: np.ndarray, test_start: np.ndarray,
           tests: np.ndarray, test_rect: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``SD`` and the next waypoint of each point from its block row (``BlockVisibility.pack``).
@@ -97,7 +97,8 @@ def route(x: np.ndarray, gid: np.ndarray, width: int, height: int, radius: float
         width, height: map size in blocks.
         radius, rects, eps: the agent radius and the configuration-space rectangles, for
             ``points_free`` of the points off the free blocks.
-        lut: free block id per grid cell ``i * height + j`` (-1 where occupied).
+        block_index: the free block of each grid position ``i * height + j`` (``BlockGrid.index``
+            flattened; -1 where occupied).
         block_rects: per block, the rectangles reaching into it, shrunk by EPS, padded with
             ``EMPTY_RECT``.
         row_start, row_length: each row's range of entries.
@@ -113,7 +114,7 @@ def route(x: np.ndarray, gid: np.ndarray, width: int, height: int, radius: float
         point itself where ``sd`` is 0, inf or NaN.
 
     Shapes:
-        x [N, 2], gid [N], rects [R, 4], lut [W * H], block_rects [B, M, 4],
+        x [N, 2], gid [N], rects [R, 4], block_index [W * H], block_rects [B, M, 4],
         row_start, row_length [G * B], entry_xy [E, 2], entry_base, test_start, tests [E],
         test_rect [F, 4] -> [N], [N, 2]
     """
@@ -124,7 +125,7 @@ def route(x: np.ndarray, gid: np.ndarray, width: int, height: int, radius: float
         px, py = x[i, 0], x[i, 1]
         fx, fy = np.floor(px), np.floor(py)
         inside = fx >= 0 and fx < width and fy >= 0 and fy < height  # NaN fails too
-        b = lut[int(fx) * height + int(fy)] if inside else -1
+        b = block_index[int(fx) * height + int(fy)] if inside else -1
         if b < 0:
             # Off the free blocks: dead agents' slots sit here every step, and nearly all such
             # points are inside an obstacle, where the exact answer is (inf, x) for any target.

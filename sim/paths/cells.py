@@ -13,12 +13,17 @@ import sim.paths.geometry as geo
 from sim.paths.ragged import GridCsr, expand_ranges
 
 
-def reaching_rects(squares: np.ndarray, every: np.ndarray, lut: np.ndarray, width: int,
-                   height: int) -> tuple[np.ndarray, np.ndarray]:
+def reaching_rects(squares: np.ndarray, every: np.ndarray, index: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(free block, rectangle) pairs where the rectangle reaches into the block by more than EPS.
 
-    Shapes: squares [B, 4], every [R, 4] -> [m], [m] sorted by block, then rectangle
+    Args:
+        squares: each free block's square, in ``BlockGrid``'s numbering.
+        every: the rectangles.
+        index: ``BlockGrid.index``, the block id of each grid position (-1 where occupied).
+
+    Shapes: squares [B, 4], every [R, 4], index [W, H] -> [m], [m] sorted by block, then rectangle
     """
+    width, height = index.shape
     i0 = np.clip(np.floor(every[:, 0]) - 1, 0, width).astype(np.int64)
     i1 = np.clip(np.ceil(every[:, 2]) + 1, 0, width).astype(np.int64)
     j0 = np.clip(np.floor(every[:, 1]) - 1, 0, height).astype(np.int64)
@@ -26,7 +31,7 @@ def reaching_rects(squares: np.ndarray, every: np.ndarray, lut: np.ndarray, widt
     r, i = expand_ranges(i0, i1 - i0)
     k, j = expand_ranges(j0[r], (j1 - j0)[r])
     r, i = r[k], i[k]
-    blk = lut[i * height + j]
+    blk = index[i, j]
     r, blk = r[blk >= 0], blk[blk >= 0]
     sq, ev = squares[blk], every[r]
     ok = ((ev[:, :2] + geo.EPS < sq[:, 2:]) & (ev[:, 2:] - geo.EPS > sq[:, :2])).all(-1)

@@ -6,6 +6,7 @@ import numpy as np
 import torch
 
 import sim.paths.geometry as geo
+from sim.blocks import BlockGrid
 from sim.paths._route_kernel import route as route_kernel
 from sim.paths.box_index import BoxIndex
 from sim.paths.cells import free_cells, pad_pairs, pieces_per_block, points_per_block, reaching_rects
@@ -46,25 +47,22 @@ class BlockVisibility:
     def __init__(self, width: int, height: int, obstacles: np.ndarray, radius: float) -> None:
         self.width, self.height = width, height
         self.obstacles, self.radius = obstacles, radius
-        occupied = np.zeros((width, height), dtype=bool)
-        for x0, y0, x1, y1 in obstacles.astype(np.int64):
-            occupied[x0:x1, y0:y1] = True
-        self.ij = np.argwhere(~occupied)
-        self.lut = np.full(width * height, -1, dtype=np.int64)
-        self.lut[self.ij[:, 0] * height + self.ij[:, 1]] = np.arange(len(self.ij))
-        squares = np.concatenate([self.ij, self.ij + 1], axis=1).astype(np.float64)
+        # The free blocks and their numbering are the block network's (the GRNN's and the rules').
+        self.grid = BlockGrid.build(width, height, obstacles)
+        ij = self.grid.coords
+        squares = np.concatenate([ij, ij + 1], axis=1).astype(np.float64)
         self.rects = geo.config_rects(obstacles, width, height, radius)
         every = np.concatenate([self.rects, geo.inflate(geo.wall_rects(width, height), radius)])
         # Rectangles reaching into a block: the only ones its points can be inside of.
-        blk, rect = reaching_rects(squares, every, self.lut, width, height)
-        self.block_rects = pad_pairs(blk, rect, len(self.ij), geo.inflate(every, -geo.EPS))
+        blk, rect = reaching_rects(squares, every, self.grid.index)
+        self.block_rects = pad_pairs(blk, rect, self.grid.count, geo.inflate(every, -geo.EPS))
         self.cell_block, self.cells = free_cells(squares, every, blk, rect)
-        count = np.bincount(self.cell_block, minlength=len(self.ij))
+        count = np.bincount(self.cell_block, minlength=self.grid.count)
         self.cell_start, self.cell_count = np.cumsum(count) - count, count
         # Tracing runs on super-blocks of _TRACE x _TRACE blocks: coordinates scaled by a power
         # of two are exact, and ``u`` does not change with scale.
         self._tw, self._th = -(-width // _TRACE), -(-height // _TRACE)
-        ij = self.ij[self.cell_block] // _TRACE
+        ij = ij[self.cell_block] // _TRACE
         self._cells = GridCsr.build(self._tw * self._th, ij[:, 0] * self._th + ij[:, 1],
                                     self.cells / _TRACE, self.cell_block)
         self.shrunk = geo.inflate(self.rects, -geo.EPS)
@@ -119,10 +117,7 @@ class BlockVisibility:
 
         Shapes: points [N, 2] -> [N]
         """
-        qi, r = self._raw_index.query(np.concatenate([points, points], axis=1))
-        inside = np.zeros(len(points), dtype=bool)
-        inside[qi[geo.point_in_rect(points[qi], self.rects[r], geo.EPS)]] = True
-        return geo.points_free(points, np.zeros((0, 4)), self.width, self.height, self.radius) & ~inside
+        return geo.points_free(points, np.zeros((0, 4)), self.width, self.height, self.radius) & ~self._inside(points)
 
     def _mutual(self, points: np.ndarray, tr: Traced) -> np.ndarray:
         """``geometry.mutual_visibility(points, rects)`` from the traced states, ties by the kernel."""
@@ -196,7 +191,7 @@ class BlockVisibility:
             vertex ``v``; the goal first, then by lower bound) and ``n_rects``; ``rects``
             the flat rectangle indices of all entries in order.
         """
-        n_b = len(self.ij)
+        n_b = self.grid.count
         mine = np.flatnonzero(goal_class["target"] == k)
         n_g = len(mine)
         vb, vt = vertex_class["block"], vertex_class["target"]
@@ -257,7 +252,7 @@ class BlockVisibility:
         ints = lambda a: np.ascontiguousarray(a, dtype=np.int64)  # noqa: E731
         floats = lambda a: np.ascontiguousarray(a, dtype=np.float64)  # noqa: E731
         return {
-            "lut": ints(self.lut), "block_rects": floats(self.block_rects),
+            "block_index": ints(self.grid.index.flatten()), "block_rects": floats(self.block_rects),
             "row_start": ints(np.cumsum(length) - length), "row_length": ints(length),
             "entry_xy": floats(xy.reshape(-1, 2)), "entry_base": floats(base),
             "entry_test_start": ints(np.cumsum(n_rects) - n_rects), "entry_tests": ints(n_rects),
@@ -281,14 +276,14 @@ class BlockVisibility:
         Shapes: x [N, 2], gid [N] -> [N], [N, 2]
         """
         sd, wp = route_kernel(x.contiguous().numpy(), gid.contiguous().numpy(), self.width, self.height,
-                              float(self.radius), t["rects"], geo.EPS, t["lut"], t["block_rects"],
+                              float(self.radius), t["rects"], geo.EPS, t["block_index"], t["block_rects"],
                               t["row_start"], t["row_length"], t["entry_xy"], t["entry_base"],
                               t["entry_test_start"], t["entry_tests"], t["test_rect"])
         return torch.from_numpy(sd), torch.from_numpy(wp)
 
     def _bounds(self, blocks: np.ndarray, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Nearest and farthest distance from each block's square to a point. Shapes: [n], [n, 2] -> 2 x [n]."""
-        lo = self.ij[blocks].astype(np.float64)
+        lo = self.grid.coords[blocks].astype(np.float64)
         gap = np.maximum(np.maximum(lo - points, points - lo - 1.0), 0.0)
         far = np.maximum(np.abs(points - lo), np.abs(points - lo - 1.0))
         return np.linalg.norm(gap, axis=-1), np.linalg.norm(far, axis=-1)

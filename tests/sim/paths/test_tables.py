@@ -27,7 +27,7 @@ class SlowTables:
 
     def __init__(self, blocks, targets: np.ndarray) -> None:
         self.blocks = blocks
-        squares = np.concatenate([blocks.ij, blocks.ij + 1], axis=1).astype(float)
+        squares = np.concatenate([blocks.grid.coords, blocks.grid.coords + 1], axis=1).astype(float)
         walls = geo.inflate(geo.wall_rects(blocks.width, blocks.height), blocks.radius)
         every = np.concatenate([blocks.rects, walls])
         free = shapely.difference(shapely.box(*squares.T), shapely.union_all(shapely.box(*every.T)))
@@ -60,7 +60,7 @@ class SlowTables:
         points = np.concatenate([goal[None], vertices])
         base = np.concatenate([[0.0], goal_dist])
         status = np.concatenate([goal_tables.status, self.status], axis=1)
-        lo = self.blocks.ij[:, None].astype(np.float64)
+        lo = self.blocks.grid.coords[:, None].astype(np.float64)
         gap = np.maximum(np.maximum(lo - points[None], points[None] - lo - 1.0), 0.0)
         far = np.maximum(np.abs(points[None] - lo), np.abs(points[None] - lo - 1.0))
         lower = np.linalg.norm(gap, axis=-1) + base
@@ -133,7 +133,7 @@ def _row_loop(graph: VisibilityGraph, x: torch.Tensor, gid: torch.Tensor,
         if geo.point_in_rect(p.numpy(), t["block_rects"][b], 0.0).any():
             sd[i] = torch.inf
             continue
-        row = int(gid[i]) * len(graph.blocks.ij) + b
+        row = int(gid[i]) * graph.blocks.grid.count + b
         entries = range(t["row_start"][row], t["row_start"][row] + t["row_length"][row])
         costs, picks = [], []
         for e in entries:
@@ -187,9 +187,7 @@ def test_route_kernel_matches_dense_targets_and_a_row_loop(rects, radius, seed):
                              rng.uniform(-1, 11, (40, 2)), rng.integers(0, 11, (20, 2)).astype(float)])
     x, gid = torch.as_tensor(points), torch.as_tensor(ids[rng.integers(0, len(ids), len(points))])
     sd, wp = graph.route(x, gid)
-    ij = np.floor(points).astype(np.int64)
-    on_grid = ((ij >= 0) & (ij < 10)).all(-1)
-    block = np.where(on_grid, graph.blocks.lut[np.where(on_grid, ij[:, 0] * 10 + ij[:, 1], 0)], -1)
+    block = graph.blocks.grid.locate(points)[0]
     # A block whose free part has no area (only a corner point is free) has no cells and empty
     # rows, so SD is inf there even where the dense test finds a path: a known gap, left out.
     flat = (block >= 0) & (graph.blocks.cell_count[np.maximum(block, 0)] == 0)

@@ -23,7 +23,7 @@ def test_trace_does_not_depend_on_its_buffer_sizes(name):
     size, obstacles = TABLE_MAPS[name]
     graph = VisibilityGraph.build(size, size, obstacles, 0.3)
     b = graph.blocks
-    for targets, points in ((b.ij + 0.5, None), (graph.vertices, graph.vertices)):  # cells; cells and points
+    for targets, points in ((b.grid.centres, None), (graph.vertices, graph.vertices)):  # cells; cells and points
         pts = None if points is None else points_per_block(points / _TRACE, b._tw, b._th)
         args = (b._tw, b._th, targets / _TRACE, b.is_free(targets), b._pieces, b._cells, b.cell_count, pts,
                 points is not None)

@@ -25,7 +25,7 @@ Method, an implicit-crowds style integrator (Karamouzas et al. 2017) in three st
    Should rounding leave a violation, only the agents involved halve their step, and are
    stopped after ``max_halvings``; all-still is feasible, so this terminates.
 
-The stages run as compiled loops over agents (``sim.kernels.navigator``, numba, CPU only), not
+The stages run as compiled loops over agents (``sim.crowd._navigator_kernel``, numba, CPU only), not
 as batched tensor operations: with tens of agents per environment those were bound by the cost
 of each operation, not by the arithmetic. Every sum over an agent's neighbours runs in ascending
 slot order, so a step's bits depend neither on the batch nor on the neighbour search.
@@ -38,7 +38,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from sim.kernels import navigator
+import sim.crowd._navigator_kernel as navigator
 
 
 @dataclass(frozen=True)
@@ -136,7 +136,7 @@ class Simulator:
         self.config = config
         self.device = torch.device(device)
         if self.device.type != "cpu":
-            raise ValueError(f"Simulator runs on the CPU (compiled kernels, sim.kernels.navigator), got {self.device}")
+            raise ValueError(f"Simulator runs on the CPU (compiled kernels, sim.crowd._navigator_kernel), got {self.device}")
         self._rects = np.ascontiguousarray(np.asarray(obstacles, dtype=np.float64).reshape(-1, 4))
         rects = self._rects
         # Rectangles that can come within reach of an agent whose centre is in block (i, j),

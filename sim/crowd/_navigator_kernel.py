@@ -1,6 +1,6 @@
 """Compiled loops of the collision-free navigator (``sim.crowd``): one step, and the clearance check.
 
-The stages are the ones ``sim.crowd`` describes; these loops visit one agent at a time.
+The stages are the ones ``sim.crowd.simulator`` describes; these loops visit one agent at a time.
 Agents go by their flat index ``e N + i``. The neighbour list has compressed rows (``start``,
 ``partner``): the alive partners closer than the cutoff of every alive agent, in ascending slot
 order whatever found them (all pairs or a uniform grid). So every sum over partners runs in the

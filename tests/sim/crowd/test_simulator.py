@@ -1,9 +1,9 @@
-"""Tests of the collision-free navigator (sim/crowd.py): feasibility as properties, behaviour
+"""Tests of the collision-free navigator (sim/crowd/): feasibility as properties, behaviour
 in small scenes, API checks and determinism.
 
 Feasibility is checked against references written independently of the navigator's kernels
-(``sim/kernels/navigator.py``): a numpy closed form for pairs and shapely's exact segment-to-box
-distance for obstacles.
+(``sim/crowd/_navigator_kernel.py``): a numpy closed form for pairs and shapely's exact
+segment-to-box distance for obstacles.
 """
 
 from __future__ import annotations

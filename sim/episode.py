@@ -17,8 +17,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
+import sim._episode_kernel as episode_kernel
 from sim.crowd import CrowdState, NavigatorConfig, Simulator
-from sim.kernels import episode as episode_kernels
 from sim.maps import Scenario
 from sim.metrics import EpisodeMetrics, eligible, fraction_of_travel, soft_min
 from sim.world import World
@@ -94,12 +94,12 @@ def _separation(pos: torch.Tensor, alive: torch.Tensor, limit: float) -> tuple[t
     """Smallest distance between two alive agents, and the number of pairs closer than ``limit``.
 
     An independent check of the navigator's guarantee, kept in the loop so that every metric
-    report carries it: every pair, by brute force, in a compiled loop (``sim.kernels.episode``).
+    report carries it: every pair, by brute force, in a compiled loop (``sim._episode_kernel``).
 
     Shapes:
         pos: [E, N, 2], alive: [E, N] -> [E], [E]
     """
-    best, close = episode_kernels.separation(pos.detach().numpy(), alive.numpy(), float(limit))
+    best, close = episode_kernel.separation(pos.detach().numpy(), alive.numpy(), float(limit))
     return torch.from_numpy(best), torch.from_numpy(close)
 
 
@@ -194,7 +194,7 @@ class Episode:
         # Spawning writes into the slots in place; ``alive`` is a new tensor each step, since a
         # hook may keep the one it was handed.
         alive = alive.clone()
-        episode_kernels.spawn(
+        episode_kernel.spawn(
             t, 2 * r, self._order.numpy(), self._rank_spots.numpy(), self._rank_sd.numpy(), self._clash.numpy(),
             self._cap.numpy(), pos.numpy(), vel.numpy(), alive.numpy(), group.numpy(), self._birth.numpy(),
             self._sd0.numpy(), self._best.numpy(), self._last_progress.numpy(), self._spawned.numpy())

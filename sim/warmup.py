@@ -1,8 +1,9 @@
 """Load (or, on a fresh install, compile) every compiled kernel once, off the critical path.
 
-The kernels of ``sim/kernels`` compile on their first call, about 30 s in all on a 2-core machine,
-and later processes load them from numba's cache in well under a second. ``warm_up`` makes
-those first calls on a tiny scenario — a map build (visibility trace), goal routing, an episode
+The compiled kernels (``KERNELS``, each private beside the stage it serves) compile on their
+first call, about 30 s in all on a 2-core machine, and later processes load them from numba's
+cache (``__pycache__`` beside each kernel) in well under a second. ``warm_up`` makes those
+first calls on a tiny scenario — a map build (visibility trace), goal routing, an episode
 (spawning, the expert, navigator steps, the separation check) and a clearance query — so a
 service or a training run does not pay them inside its first request or timed iteration.
 
@@ -20,6 +21,14 @@ from sim.episode import Episode
 from sim.maps import parse_scenario
 from sim.rules import ExpertPolicy
 from sim.world import World
+
+# Every compiled kernel module of sim, and the call of ``warm_up`` that loads it.
+KERNELS = {
+    "sim.paths._trace_kernel": "World.for_scenario: the visibility trace of the map build",
+    "sim.paths._route_kernel": "Episode and ExpertPolicy: SD of the spawn spots, the expert's SP",
+    "sim.crowd._navigator_kernel": "Episode.step: the navigator step; Simulator.clearance",
+    "sim._episode_kernel": "Episode.step: spawning and the separation check",
+}
 
 # A 6×4 open map (2×2 junction cells), one group each way: a road map, so the expert applies.
 _STREET = {

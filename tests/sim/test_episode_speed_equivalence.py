@@ -11,7 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from sim.episode import EpisodeConfig, rollout
-from sim.kernels.episode import spawn
+from sim._episode_kernel import spawn
 from sim.maps import load
 from sim.rules import BaselinePolicy
 from sim.world import World

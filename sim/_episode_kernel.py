@@ -1,7 +1,7 @@
-"""Compiled per-step checks of ``sim.episode``: the brute-force separation of every alive pair.
+"""Compiled per-step loops of ``sim.episode``: spawning, and the brute-force separation check.
 
-Kept apart from the navigator's kernels on purpose: it is an independent check of the
-navigator's guarantee, so it shares no code with what it checks.
+Kept apart from the navigator's kernels on purpose: the separation check is an independent
+check of the navigator's guarantee, so it shares no code with what it checks.
 """
 
 from __future__ import annotations

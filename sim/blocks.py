@@ -50,6 +50,18 @@ def occupancy(width: int, height: int, obstacles: np.ndarray) -> np.ndarray:
     return occupied
 
 
+def neighbour_free(free: np.ndarray) -> np.ndarray:
+    """Whether each grid position's neighbour in each direction is free (False off the grid).
+
+    Shapes:
+        free: [W, H] bool -> [4, W, H] bool, slots E, N, W, S (``DIRECTIONS``)
+    """
+    w, h = free.shape
+    padded = np.zeros((w + 2, h + 2), dtype=bool)
+    padded[1:-1, 1:-1] = free
+    return np.stack([padded[2:, 1:-1], padded[1:-1, 2:], padded[:-2, 1:-1], padded[1:-1, :-2]])
+
+
 def narrow_blocks(free: np.ndarray) -> np.ndarray:
     """Free blocks that lie in no free 2×2 window (the paper's minimum width of 2).
 
@@ -173,10 +185,7 @@ class BlockGrid:
         if np.any(quads.any(-1) != quads.all(-1)):
             return None  # some cell is partly free
         cell_free = quads.all(-1)
-        padded = np.zeros((w + 2, h + 2), dtype=bool)
-        padded[1:-1, 1:-1] = cell_free
-        east, west = padded[2:, 1:-1], padded[:-2, 1:-1]
-        north, south = padded[1:-1, 2:], padded[1:-1, :-2]
+        east, north, west, south = neighbour_free(cell_free)
         types = np.full((w, h), CellType.JUNCTION, dtype=np.int64)
         types[east & west & ~north & ~south] = CellType.HORIZONTAL
         types[north & south & ~east & ~west] = CellType.VERTICAL

@@ -6,7 +6,8 @@ buildings, then adds variety: a bottleneck (one road, or one long corridor, betw
 districts), rarely a small plaza, removed road segments (merged buildings, T-junctions,
 corners) and cut segments (dead ends). Every edit keeps the free cells one 4-connected
 component. Groups are then placed at block centres at the periphery or at dead ends so that
-their routes oppose, cross, or squeeze through the bottleneck.
+their routes oppose, cross, or squeeze through the bottleneck (``sim._generator_groups``).
+Blocks, their connectivity and neighbours come from ``sim.blocks``.
 
 Everything random comes from the ``numpy.random.Generator`` handed in, so a scenario is a
 pure function of its seed; ``generate_set`` derives one child seed per index.
@@ -14,13 +15,12 @@ pure function of its seed; ``generate_set`` derives one child seed per index.
 
 from __future__ import annotations
 
-from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
 
-# Neighbour order E, N, W, S as (dx, dy); fixed so that routes are reproducible.
-_STEPS = ((1, 0), (0, 1), (-1, 0), (0, -1))
+from sim._generator_groups import hop_distances, place_groups
+from sim.blocks import BlockGrid, components, neighbour_free, occupancy
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -118,7 +118,7 @@ def generate_scenario(rng: np.random.Generator, name: str,
         if layout is None:
             continue
         free, corridor = layout
-        groups = _place_groups(rng, free, corridor, config)
+        groups = place_groups(rng, free, corridor, config)
         if groups is not None:
             return {
                 "version": 1, "name": name, "width": 2 * cw, "height": 2 * ch,
@@ -138,11 +138,14 @@ def cell_grid(scenario: dict) -> np.ndarray:
     Returns:
         bool array [H/2, W/2], index [cy, cx] with cy = 0 at the bottom; True = free.
     """
-    free = np.ones((scenario["height"] // 2, scenario["width"] // 2), dtype=bool)
-    for x0, y0, x1, y1 in scenario["obstacles"]:
-        # floor/ceil so that an odd corner still fills every cell it touches.
-        free[int(y0) // 2:-(-int(y1) // 2), int(x0) // 2:-(-int(x1) // 2)] = False
-    return free
+    # Any occupied block fills its cell, so that an odd corner still fills every cell it touches.
+    return _cells(~occupancy(scenario["width"], scenario["height"], scenario["obstacles"]))
+
+
+def _cells(free_blocks: np.ndarray) -> np.ndarray:
+    """Free cells from free blocks: a cell is free when its four blocks are. Shapes: [W, H] -> [H/2, W/2]."""
+    w, h = free_blocks.shape
+    return free_blocks.reshape(w // 2, 2, h // 2, 2).all(axis=(1, 3)).T
 
 
 def check_scenario(scenario: dict, config: GeneratorConfig = GeneratorConfig()) -> None:
@@ -163,56 +166,39 @@ def check_scenario(scenario: dict, config: GeneratorConfig = GeneratorConfig()) 
         x0, y0, x1, y1 = rect
         if not (0 <= x0 < x1 <= w and 0 <= y0 < y1 <= h):
             raise ValueError(f"obstacles[{k}] = {rect}: empty or outside the {w}x{h} map")
-    free = cell_grid(scenario)
-    if not _connected(free):
+    grid = BlockGrid.build(w, h, np.asarray(scenario["obstacles"]))
+    if not _connected(_cells(grid.free)):
         raise ValueError("free cells are not one 4-connected component")
     groups, lo, hi = scenario["groups"], config.min_groups, config.max_groups
     if not lo <= len(groups) <= hi:
         raise ValueError(f"{len(groups)} groups, outside [{lo}, {hi}]")
-    blocks = np.kron(free, np.ones((2, 2), dtype=bool))
-    starts = [_block_of(g["start"], f"groups[{k}].start", blocks) for k, g in enumerate(groups)]
-    goals = [_block_of(g["goal"], f"groups[{k}].goal", blocks) for k, g in enumerate(groups)]
+    starts = [_block_of(g["start"], f"groups[{k}].start", grid) for k, g in enumerate(groups)]
+    goals = [_block_of(g["goal"], f"groups[{k}].goal", grid) for k, g in enumerate(groups)]
     if len(set(starts)) != len(starts):
         raise ValueError("two groups start in the same block")
     for k, (s, g) in enumerate(zip(starts, goals)):
         if s in goals:
             raise ValueError(f"groups[{k}].start shares block {s} with a goal")
-        route = _bfs(blocks, s)[g[1], g[0]]
+        route = hop_distances(grid.free.T, s)[g[1], g[0]]
         if route < config.min_route:
             raise ValueError(f"groups[{k}]: route of {route} blocks < {config.min_route}")
 
 
-def _block_of(point: list, where: str, blocks: np.ndarray) -> tuple[int, int]:
+def _block_of(point: list, where: str, grid: BlockGrid) -> tuple[int, int]:
     """Block (bx, by) of a point that must be a free block's centre."""
     x, y = point
-    bx, by = int(np.floor(x)), int(np.floor(y))
-    if type(x) is not float or type(y) is not float or x - bx != 0.5 or y - by != 0.5:
+    block, offset = grid.locate([x, y]) if type(x) is float and type(y) is float else (-1, None)
+    if offset is None or offset.any():
         raise ValueError(f"{where} = {point}: not a block centre given as floats")
-    if not (0 <= bx < blocks.shape[1] and 0 <= by < blocks.shape[0] and blocks[by, bx]):
+    if block < 0:
         raise ValueError(f"{where} = {point}: not in a free block")
-    return bx, by
-
-
-def _bfs(free: np.ndarray, source: tuple[int, int]) -> np.ndarray:
-    """Hop distances on a bool grid from ``source`` = (x, y); -1 where unreachable."""
-    h, w = free.shape
-    dist = np.full((h, w), -1, dtype=np.int64)
-    dist[source[1], source[0]] = 0
-    queue = deque([source])
-    while queue:
-        x, y = queue.popleft()
-        for dx, dy in _STEPS:
-            nx, ny = x + dx, y + dy
-            if 0 <= nx < w and 0 <= ny < h and free[ny, nx] and dist[ny, nx] < 0:
-                dist[ny, nx] = dist[y, x] + 1
-                queue.append((nx, ny))
-    return dist
+    bx, by = grid.coords[block]
+    return int(bx), int(by)
 
 
 def _connected(free: np.ndarray) -> bool:
     """True when the free cells are non-empty and one 4-connected component."""
-    ys, xs = np.nonzero(free)
-    return len(xs) > 0 and int((_bfs(free, (int(xs[0]), int(ys[0]))) >= 0).sum()) == len(xs)
+    return bool(free.any()) and int(components(free).max()) == 0
 
 
 def _road_lines(rng: np.random.Generator, n: int, config: GeneratorConfig) -> list[int] | None:
@@ -303,127 +289,14 @@ def _segments(free: np.ndarray) -> list[list[tuple[int, int]]]:
     A run along a row holds free cells whose N and S neighbours are filled (so it ends at
     junctions, walls or dead ends); columns likewise. Returns lists of (x, y) cells.
     """
+    east, north, west, south = neighbour_free(free.T)  # indexed [x, y]
     runs = []
-    for grid, swap in ((free, False), (free.T, True)):
-        pad = np.pad(grid, 1)
-        plain = np.pad(grid & ~pad[2:, 1:-1] & ~pad[:-2, 1:-1], ((0, 0), (1, 1)))
-        for r, row in enumerate(plain.astype(np.int8)):
+    for plain, swap in ((free & ~north.T & ~south.T, False), (free.T & ~east & ~west, True)):
+        for r, row in enumerate(np.pad(plain, ((0, 0), (1, 1))).astype(np.int8)):
             edges = np.flatnonzero(np.diff(row))
             for c0, c1 in zip(edges[::2], edges[1::2]):
                 runs.append([(r, c) if swap else (c, r) for c in range(int(c0), int(c1))])
     return runs
-
-
-def _place_groups(rng: np.random.Generator, free: np.ndarray, corridor: set,
-                  config: GeneratorConfig) -> list[dict] | None:
-    """Pick group starts and goals that force opposing, crossing and bottleneck flows.
-
-    The first flow is an opposing pair (A->B, B->A), through the bottleneck when the map has
-    one; later flows cross existing routes at a junction, some again as opposing pairs.
-    Returns None when the map cannot hold the drawn number of groups.
-    """
-    ch, cw = free.shape
-    pad = np.pad(free, 1).astype(np.int64)
-    deg = pad[1:-1, 2:] + pad[1:-1, :-2] + pad[2:, 1:-1] + pad[:-2, 1:-1]
-    cells = [(int(x), int(y)) for y, x in zip(*np.nonzero(free))]
-    ends = [(x, y) for x, y in cells
-            if deg[y, x] == 1 or x in (0, cw - 1) or y in (0, ch - 1)]
-    if len(ends) < 4:
-        ends = cells
-    dist = {c: _bfs(free, c) for c in ends}
-    # Cells k apart hold blocks up to 2k + 1 apart; the block check below is exact.
-    pairs = [(p, q) for p in ends for q in ends if dist[q][p[1], p[0]] >= config.min_route // 2]
-    if not pairs:
-        return None
-    weight = np.array([float(dist[q][p[1], p[0]]) ** 2 for p, q in pairs])
-    weight /= weight.sum()
-    blocks = np.kron(free, np.ones((2, 2), dtype=bool))
-    block_dist: dict = {}
-    n = int(rng.integers(config.min_groups, config.max_groups + 1))
-    groups: list[dict] = []
-    used: set = set()
-    axes: dict = {}
-    while len(groups) < n:
-        two = n - len(groups) >= 2 and (not groups or rng.random() < config.pair_prob)
-        wanted = ["corridor"] if corridor and (not groups or rng.random() < 0.3) else []
-        wanted += ["cross", "touch", "any"] if groups else ["any"]
-        placed = None
-        for kind in wanted:
-            for k in rng.choice(len(pairs), size=min(len(pairs), 200), p=weight):
-                p, q = pairs[k]
-                route = _route(dist[q], p)
-                if _flow_kind_ok(kind, route, corridor, axes):
-                    placed = _assign_blocks(rng, p, q, two, used, blocks, block_dist, config)
-                    if placed is not None:
-                        break
-            if placed is not None:
-                break
-        if placed is None:
-            return None
-        for cell, cell_axes in route.items():
-            axes.setdefault(cell, set()).update(cell_axes)
-        for s, g in placed:
-            used.update((s, g))
-            groups.append({"start": [s[0] + 0.5, s[1] + 0.5], "goal": [g[0] + 0.5, g[1] + 0.5]})
-    return groups
-
-
-def _route(dist_to_goal: np.ndarray, start: tuple[int, int]) -> dict:
-    """Shortest cell route from start down the goal's BFS field, ties broken E, N, W, S.
-
-    Returns:
-        dict from each cell (x, y) of the route, in order, to the axes ('x', 'y') of the
-        moves into and out of it.
-    """
-    h, w = dist_to_goal.shape
-    x, y = start
-    route: dict = {start: set()}
-    while dist_to_goal[y, x] > 0:
-        for dx, dy in _STEPS:
-            nx, ny = x + dx, y + dy
-            if 0 <= nx < w and 0 <= ny < h and dist_to_goal[ny, nx] == dist_to_goal[y, x] - 1:
-                route[(x, y)].add("x" if dy == 0 else "y")
-                x, y = nx, ny
-                route[(x, y)] = {"x" if dy == 0 else "y"}
-                break
-    return route
-
-
-def _flow_kind_ok(kind: str, route: dict, corridor: set, axes: dict) -> bool:
-    """Whether a route makes the wanted kind of flow against the routes placed so far."""
-    if kind == "corridor":
-        return any(c in corridor for c in route)
-    if kind == "cross":
-        # Straight through a cell that an earlier route passes along the other axis.
-        return any(c in axes and a and not (a & axes[c]) for c, a in route.items())
-    if kind == "touch":
-        return any(c in axes for c in route)
-    return True
-
-
-def _assign_blocks(rng: np.random.Generator, p: tuple, q: tuple, two: bool, used: set,
-                   blocks: np.ndarray, block_dist: dict,
-                   config: GeneratorConfig) -> list[tuple] | None:
-    """Blocks for p->q (and q->p when ``two``): unused, and at least min_route apart."""
-    def cell_blocks(cell: tuple, taken: set) -> list[tuple[int, int]]:
-        options = [(2 * cell[0] + dx, 2 * cell[1] + dy) for dy in (0, 1) for dx in (0, 1)]
-        return [options[i] for i in rng.permutation(4) if options[i] not in taken]
-
-    def far(s: tuple, g: tuple) -> bool:
-        if s not in block_dist:
-            block_dist[s] = _bfs(blocks, s)
-        return block_dist[s][g[1], g[0]] >= config.min_route
-
-    chosen: list[tuple] = []
-    taken = set(used)
-    for a, b in ((p, q), (q, p))[: 2 if two else 1]:
-        pick = next(((s, g) for s in cell_blocks(a, taken) for g in cell_blocks(b, taken)
-                     if s != g and far(s, g)), None)
-        if pick is None:
-            return None
-        chosen.append(pick)
-        taken.update(pick)
-    return chosen
 
 
 def _merge_rectangles(filled: np.ndarray) -> list[list[int]]:

@@ -22,7 +22,7 @@ def test_every_shipped_scenario_validates(path):
     spec = load(path)
     assert isinstance(spec, Scenario)
     assert spec.name == path.stem
-    assert dumps(spec) == path.read_text()  # canonical form, so regeneration compares bytes
+    assert dumps(spec).encode("utf-8") == path.read_bytes()  # canonical form, so regeneration compares bytes
 
 
 @pytest.mark.parametrize("name", SETS)
@@ -30,7 +30,7 @@ def test_sets_regenerate_exactly(name):
     seed, count = SETS[name]
     for data in generate_set(seed, count, name.replace("_", "-")):
         spec = parse_scenario(data)
-        assert (ROOT / name / f"{spec.name}.json").read_text() == dumps(spec)
+        assert (ROOT / name / f"{spec.name}.json").read_bytes() == dumps(spec).encode("utf-8")  # as save writes it
 
 
 def test_test_maps_never_seen_in_training():

@@ -29,8 +29,8 @@ import torch
 from torch import nn
 
 from model.grnn import MLP
+from sim import World, clamp_speed
 from sim.blocks import occupancy
-from sim.world import World, clamp_speed
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -21,10 +21,7 @@ import torch
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from sim.episode import make_simulator, rollout  # noqa: E402
-from sim.maps import load  # noqa: E402
-from sim.rules import BaselinePolicy, ExpertPolicy  # noqa: E402
-from sim.world import World  # noqa: E402
+from sim import BaselinePolicy, ExpertPolicy, World, load, make_simulator, rollout  # noqa: E402
 
 
 class Timed:

@@ -33,8 +33,7 @@ sys.path.insert(0, str(ROOT))
 from bench.agent_gnn import AgentGNN, AgentGNNConfig, AgentGNNPolicy, radius_graph  # noqa: E402
 from model.grnn import GRNN, GRNNConfig, parameter_count  # noqa: E402
 from model.policy import LearnedPolicy  # noqa: E402
-from sim.maps import load  # noqa: E402
-from sim.world import World  # noqa: E402
+from sim import World, load  # noqa: E402
 from _machine import machine_info  # noqa: E402
 
 AGENTS = (10, 40, 120, 240, 1000, 4000)

@@ -25,7 +25,7 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from sim.paths import VisibilityGraph  # noqa: E402
+from sim import VisibilityGraph  # noqa: E402
 from sim.warmup import warm_up  # noqa: E402
 
 SIZE = 32

@@ -45,8 +45,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from sim.maps import parse  # noqa: E402
-from sim.world import World  # noqa: E402
+from sim import World, parse  # noqa: E402
 from _machine import machine_info  # noqa: E402
 
 SCENARIO = ROOT / "scenarios" / "test" / "test-016.json"

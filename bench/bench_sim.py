@@ -34,11 +34,7 @@ from shapely.geometry.polygon import orient
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from sim.crowd import CrowdState, Simulator  # noqa: E402
-from sim.episode import make_simulator, rollout  # noqa: E402
-from sim.maps import Scenario, load  # noqa: E402
-from sim.rules import BaselinePolicy  # noqa: E402
-from sim.world import World  # noqa: E402
+from sim import BaselinePolicy, CrowdState, Scenario, Simulator, World, load, make_simulator, rollout  # noqa: E402
 from _machine import machine_info  # noqa: E402
 
 try:

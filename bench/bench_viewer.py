@@ -33,8 +33,7 @@ sys.path.insert(0, str(ROOT))
 from model.policy import LearnedPolicy  # noqa: E402
 from model.weights import load as load_model  # noqa: E402
 from server.viewer import Viewer  # noqa: E402
-from sim.maps import load  # noqa: E402
-from sim.rules import BaselinePolicy, ExpertPolicy  # noqa: E402
+from sim import BaselinePolicy, ExpertPolicy, load  # noqa: E402
 from _machine import machine_info  # noqa: E402
 
 

@@ -26,7 +26,7 @@ from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from sim.maps import Scenario, parse_scenario, save  # noqa: E402
+from sim import Scenario, parse_scenario, save  # noqa: E402
 
 OUT = Path(__file__).resolve().parents[1] / "scenarios" / "examples"
 

@@ -13,8 +13,8 @@ RUN pip install --no-cache-dir --index-url https://download.pytorch.org/whl/cpu 
  && pip install --no-cache-dir .
 USER app
 ENV TRAFFIC_RULES_DATA_DIR=/home/app/data
-# The compiled simulation kernels (sim/kernels) are cached where the serving user can write and
-# compiled once here, so a container starts without the ~30 s first compilation.
+# The compiled simulation kernels (listed in sim/warmup.py) are cached where the serving user can
+# write and compiled once here, so a container starts without the ~30 s first compilation.
 ENV NUMBA_CACHE_DIR=/home/app/.cache/numba
 RUN python -m sim.warmup
 EXPOSE 8000

@@ -88,7 +88,7 @@ class BlockVisibility:
         symmetric = points is targets
         pts = None if points is None else points_per_block(points / _TRACE, self._tw, self._th)
         tr = trace(self._tw, self._th, targets / _TRACE, free_t, self._pieces, self._cells, self.cell_count,
-                       pts, symmetric)
+                   pts, symmetric)
         always = tr.whole.copy()
         unsure = np.flatnonzero(tr.unsure)
         if len(unsure):
@@ -117,7 +117,8 @@ class BlockVisibility:
 
         Shapes: points [N, 2] -> [N]
         """
-        return geo.points_free(points, np.zeros((0, 4)), self.width, self.height, self.radius) & ~self._inside(points)
+        inside_map = geo.points_free(points, np.zeros((0, 4)), self.width, self.height, self.radius)
+        return inside_map & ~self._inside(points)
 
     def _mutual(self, points: np.ndarray, tr: Traced) -> np.ndarray:
         """``geometry.mutual_visibility(points, rects)`` from the traced states, ties by the kernel."""

@@ -4,14 +4,37 @@ Bound to a :class:`~sim.world.World`, it runs the GRNN once for the world's bloc
 every step, answers ``policy(positions, goal_ids) -> velocities`` for all agents at once:
 
     v̄ = SP(x, g),   v = clamp(RFU(h^K_{I(x)}, x − I(x), v̄)),   v = clamp(v̄) off the block grid.
+
+The second half, the rule itself, is :meth:`LearnedPolicy.rule`: what the service answers for
+agents that bring their own ``v̄``, and what its ``/rules`` draws. :func:`follow_rule` is the
+same computation with gradients, for training.
 """
 
 from __future__ import annotations
 
 import torch
 
-from model.grnn import GRNN, batch_parameters
+from model.grnn import GRNN, Weights, batch_parameters
+from sim.blocks import BlockGrid
 from sim.world import World, clamp_speed
+
+
+def follow_rule(net: GRNN, hidden: torch.Tensor, grid: BlockGrid, positions: torch.Tensor, v_bar: torch.Tensor, *,
+                v_max: float, block: torch.Tensor | None = None, weights: Weights | None = None) -> torch.Tensor:
+    """``clamp(RFU(h_{I(x)}, x − I(x), v̄))`` in the compute dtype (the hidden states' dtype), differentiable.
+
+    Args:
+        hidden: ``h^K`` of ``grid`` from :meth:`GRNN.hidden_states` (with ``weights``, if given).
+        block: the block of each position where the caller already knows it; default ``I(x)``.
+
+    Shapes:
+        hidden [B, hidden], positions [..., 2], v_bar [..., 2], block [...] -> [..., 2]
+        batched weights: hidden [P, B, hidden], positions [P, N, 2] -> [P, N, 2]
+    """
+    dtype = hidden.dtype
+    located, offsets = grid.locate(positions)
+    block = located if block is None else block
+    return net.query(hidden, block, offsets.to(dtype), v_bar.to(dtype), v_max=v_max, weights=weights)
 
 
 class LearnedPolicy:
@@ -27,29 +50,65 @@ class LearnedPolicy:
         vectors: optional ``[E, D]`` parameter vectors; environment ``e`` of every call is then
             answered with vector ``e`` (its own hidden states and RFU), and calls must have
             shape ``[E, N, 2]``.
+        hidden: hidden states already computed for this world's grid with the net's current
+            weights (the service stores them per map); skips the GRNN pass. ``[B, hidden]``,
+            or ``[E, B, hidden]`` with ``vectors``, in the net's dtype.
     """
 
     name = "learned"
 
-    def __init__(self, world: World, net: GRNN, vectors: torch.Tensor | None = None):
+    def __init__(self, world: World, net: GRNN, vectors: torch.Tensor | None = None, *,
+                 hidden: torch.Tensor | None = None):
         self.world = world
         self.net = net
         self.vectors = vectors
-        self.refresh()
+        if hidden is None:
+            self.refresh()
+            return
+        self._snapshot()
+        lead = () if vectors is None else (len(vectors),)
+        want = (*lead, world.grid.count, net.config.hidden)
+        if tuple(hidden.shape) != want or hidden.dtype != self._dtype:
+            raise ValueError(f"hidden states {tuple(hidden.shape)} {hidden.dtype} do not fit this world and net: "
+                             f"need {want} {self._dtype}")
+        self.hidden = hidden
 
-    def refresh(self) -> None:
-        """Recompute the hidden states from the net's current weights (or ``vectors``)."""
+    def _snapshot(self) -> None:
         # Snapshot the weights too: hidden states from old weights with a live RFU would mix two nets.
         if self.vectors is None:
             self._weights = {name: p.detach().clone() for name, p in self.net.named_parameters()}
         else:
             self._weights = batch_parameters(self.net, self.vectors.detach().clone())
         self._dtype = self.net.param_dtype(self._weights)
+
+    def refresh(self) -> None:
+        """Recompute the hidden states from the net's current weights (or ``vectors``)."""
+        self._snapshot()
         with torch.inference_mode():
             self.hidden = self.net.hidden_states(self.world.grid, self._weights)  # [(E,) B, hidden]
 
+    def rule(self, positions: torch.Tensor, v_bar: torch.Tensor, block: torch.Tensor | None = None) -> torch.Tensor:
+        """The rule's answer to tentative velocities: ``clamp(RFU(h_{I(x)}, x − I(x), v̄))``.
+
+        Agents off the block grid get ``clamp(v̄)``.
+
+        Args:
+            positions: agent positions (float64).
+            v_bar: their tentative velocities ``v̄``.
+            block: the block of each position where the caller already knows it; default ``I(x)``.
+
+        Shapes:
+            positions [..., 2], v_bar [..., 2], block [...] -> [..., 2] float64
+            with ``vectors`` [E, D]: positions, v_bar [E, N, 2] -> [E, N, 2]
+        """
+        with torch.inference_mode():
+            v = follow_rule(self.net, self.hidden, self.world.grid, positions, v_bar, v_max=self.world.v_max,
+                            block=block, weights=self._weights)
+        # Clamp again in float64: float32 rounding can leave |v| a few ulps above v_max.
+        return clamp_speed(v.to(torch.float64), self.world.v_max)
+
     def __call__(self, positions: torch.Tensor, goal_ids: torch.Tensor) -> torch.Tensor:
-        """Rule-following velocities.
+        """Rule-following velocities: :meth:`rule` of ``v̄ = SP(x, g)``.
 
         Shapes:
             positions [..., 2] float64, goal_ids [...] -> [..., 2] float64
@@ -61,8 +120,4 @@ class LearnedPolicy:
         world = self.world
         with torch.inference_mode():
             v_bar = world.graph.sp(positions, goal_ids, world.v_max)
-            block, offsets = world.grid.locate(positions)
-            v = self.net.query(self.hidden, block, offsets.to(self._dtype), v_bar.to(self._dtype),
-                               v_max=world.v_max, weights=self._weights)
-        # Clamp again in float64: float32 rounding can leave |v| a few ulps above v_max.
-        return clamp_speed(v.to(torch.float64), world.v_max)
+        return self.rule(positions, v_bar)

@@ -308,7 +308,7 @@ def cmd_train_il(args: argparse.Namespace) -> int:
     import torch
     from tqdm import tqdm
 
-    from model.imitation import CHECKPOINT_DIR, DaggerConfig, Hooks, initial_state, load_checkpoint, output_hooks, train
+    from model.training.imitation import CHECKPOINT_DIR, DaggerConfig, Hooks, initial_state, load_checkpoint, output_hooks, train
 
     # The net's ops are tiny: with two threads on two shared cores training ran 4× slower than one.
     torch.set_num_threads(args.threads)
@@ -459,7 +459,7 @@ def cmd_train_rl(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from model.grnn import GRNN
-    from model.rl import CHECKPOINT_DIR, Hooks, RLConfig, load_checkpoint, output_hooks, train
+    from model.training.rl import CHECKPOINT_DIR, Hooks, RLConfig, load_checkpoint, output_hooks, train
     from model.weights import WeightsError, load
 
     torch.set_num_threads(args.threads)
@@ -509,7 +509,7 @@ def cmd_train_rl(args: argparse.Namespace) -> int:
     agent = train_set[0].agent
     evaluator = None
     if args.backend == "ray":
-        from model.rl_ray import RayEvaluator
+        from model.training.rl_ray import RayEvaluator
 
         evaluator = RayEvaluator(net, train_set, config, workers=args.workers)
 

@@ -1,9 +1,9 @@
-"""What a DAgger run collects and keeps: labelled demonstrations, checkpoints, the convergence plot.
+"""What a DAgger run collects: labelled demonstrations, and the mixture policy that visits them.
 
 :func:`collect` rolls a policy out with :func:`sim.episode.rollout` (the rollout IL and ES share)
 and a :class:`StateRecorder` on its ``on_step`` hook labels the visited states with the expert
-(DESIGN §9); :class:`DemoSet` aggregates them. :func:`write_checkpoint` / :func:`read_checkpoint`
-and :func:`plot_convergence` are the file side of :mod:`model.imitation`'s hooks.
+(DESIGN §9); :class:`DemoSet` aggregates them; :class:`MixturePolicy` is DAgger's
+``β π* + (1 − β) π̂``.
 
 A sample is what the RFU sees plus the expert's answer,
 ``(map id, block id, x − I(x), v̄, π*(x, g))``: 32 bytes (two int32 and three float32 pairs).
@@ -19,19 +19,14 @@ ever collected, old rounds included.
 
 from __future__ import annotations
 
-import hashlib
-import io
-import json
-import os
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 import torch
 
+from model.training.scenarios import with_horizon
 from sim.blocks import BlockGrid
-from sim.files import atomic_write
 from sim.episode import EpisodeConfig, EpisodeResult, rollout
 from sim.maps import Scenario
 from sim.rules import ExpertPolicy
@@ -39,8 +34,6 @@ from sim.world import World
 
 SAMPLE_BYTES = 4 + 4 + 3 * 2 * 4  # map id, block id (int32); offset, v̄, target (float32 × 2)
 _FIELDS = ("map_id", "block", "offset", "v_bar", "target")
-CHECKPOINT_DIR = "checkpoint"
-LATEST = "latest.json"
 
 
 @dataclass(frozen=True)
@@ -222,16 +215,12 @@ class StateRecorder:
         return Samples.cat(self._parts)
 
 
-def with_horizon(scenario: Scenario, horizon: int | None) -> Scenario:
-    return scenario if horizon is None else scenario.model_copy(update={"horizon": horizon})
-
-
-def collect(scenario: Scenario, policy_for: Callable[[World, ExpertPolicy], Callable], seeds: Sequence[int],
+def collect(scenario: Scenario, policy: Callable[[World, ExpertPolicy], Callable], seeds: Sequence[int],
             every: int, horizon: int | None = None) -> tuple[Samples, EpisodeResult, World]:
     """Roll out one scenario (``len(seeds)`` environments batched) and label the visited states.
 
     Args:
-        policy_for: ``(world, expert) -> policy`` to roll out.
+        policy: ``(world, expert) -> policy`` to roll out (the expert is the one that labels).
         every: record every n-th step.
         horizon: override of the scenario's horizon.
 
@@ -242,64 +231,5 @@ def collect(scenario: Scenario, policy_for: Callable[[World, ExpertPolicy], Call
     world = World.for_scenario(scenario)
     expert = ExpertPolicy(world)
     recorder = StateRecorder(world, expert, every)
-    result = rollout(world, scenario, policy_for(world, expert), seeds, EpisodeConfig(), on_step=recorder)
+    result = rollout(world, scenario, policy(world, expert), seeds, EpisodeConfig(), on_step=recorder)
     return recorder.samples(), result, world
-
-
-def write_checkpoint(directory: str | os.PathLike, round_index: int, payload: dict) -> Path:
-    """Write ``round-NNNN.pt``, then ``latest.json`` naming it with its SHA-256, then drop older ones.
-
-    Args:
-        payload: tensors and plain values only (read back with ``torch.load(weights_only=True)``).
-    """
-    directory = Path(directory)
-    directory.mkdir(parents=True, exist_ok=True)
-    buffer = io.BytesIO()
-    torch.save(payload, buffer)
-    blob = buffer.getvalue()
-    name = f"round-{round_index:04d}.pt"
-    atomic_write(directory / name, blob)
-    latest = {"round": round_index, "file": name, "sha256": hashlib.sha256(blob).hexdigest()}
-    atomic_write(directory / LATEST, (json.dumps(latest) + "\n").encode())
-    for old in directory.glob("round-*.pt"):
-        if old.name != name:
-            old.unlink(missing_ok=True)
-    return directory / name
-
-
-def read_checkpoint(directory: str | os.PathLike) -> dict:
-    """The payload ``latest.json`` names; refused (ValueError) if its checksum does not match."""
-    directory = Path(directory)
-    latest = json.loads((directory / LATEST).read_text())
-    blob = (directory / latest["file"]).read_bytes()
-    if hashlib.sha256(blob).hexdigest() != latest["sha256"]:
-        raise ValueError(f"{directory / latest['file']}: checksum does not match {LATEST}")
-    return torch.load(io.BytesIO(blob), weights_only=True)  # no code runs on load
-
-
-def plot_convergence(history: Sequence[dict], reference: dict, path: Path) -> None:
-    """R_0 and R_∞ on validation per round (paper Fig. ILConv), and the IL losses, as a PNG."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-    from matplotlib.ticker import MaxNLocator
-
-    fig = Figure(figsize=(9, 3.6), layout="constrained")
-    FigureCanvasAgg(fig)
-    ax, bx = fig.subplots(1, 2)
-    rounds = [h["round"] for h in history]
-    for key, label, colour in (("R0", "$R_0$", "tab:red"), ("Rinf", r"$R_\infty$", "tab:blue")):
-        ax.plot(rounds, [h[key] for h in history], "o-", color=colour, label=f"{label} learned")
-        for policy, style in (("expert", "--"), ("baseline", ":")):
-            if policy in reference:
-                ax.axhline(reference[policy][key], color=colour, ls=style, lw=1, label=f"{label} {policy}")
-    ax.set(xlabel="IL round", ylabel="fraction of travel (validation)", title="DAgger convergence")
-    for axis in (ax, bx):
-        axis.xaxis.set_major_locator(MaxNLocator(integer=True))
-    ax.legend(fontsize=7)
-    for key, label in (("loss_after", "data set, after fit"), ("val_loss", "validation states")):
-        bx.plot(rounds, [h[key] for h in history], "o-", label=label)
-    bx.set(xlabel="IL round", ylabel=r"$|\pi-\pi^*|^2 / v_{max}^2$", yscale="log", title="IL loss")
-    bx.legend(fontsize=7)
-    buffer = io.BytesIO()
-    fig.savefig(buffer, format="png", dpi=120)
-    atomic_write(path, buffer.getvalue())

@@ -1,4 +1,4 @@
-"""ES training loop (model.rl): the reward, the warm start, one iteration, resume, the Ray backend."""
+"""ES training loop (model.training.rl): the reward, one iteration, resume, the Ray backend."""
 
 import json
 
@@ -6,14 +6,12 @@ import numpy as np
 import pytest
 import torch
 
-from model.es import ESConfig
 from model.grnn import GRNN, GRNNConfig, parameter_vector
-from model.policy import LearnedPolicy
-from model.rl import (
-    WORST, InProcessEvaluator, RLConfig, job_for, load_checkpoint, output_hooks, pass_through_fit,
-    population_fitness, reward, run_iteration, train, initial_state, Hooks,
+from model.training.es import ESConfig
+from model.training.rl import (
+    WORST, InProcessEvaluator, RLConfig, job_for, load_checkpoint, output_hooks, population_fitness, reward,
+    run_iteration, train, initial_state, Hooks,
 )
-from sim.rules import BaselinePolicy
 
 TINY = RLConfig(iterations=3, es=ESConfig(population=4, alpha_step=0.5, alpha_every=1), horizon=80,
                 validate_every=2, validation_runs=1, checkpoint_every=1, warm_steps=0, seed=7)
@@ -37,17 +35,6 @@ def test_job_is_a_pure_function_of_seed_and_iteration():
     a, b = job_for(TINY, 5, 10, 0.3), job_for(TINY, 5, 10, 0.3)
     assert a == b and 0 <= a.scenario < 10
     assert job_for(TINY, 6, 10, 0.3) != a
-
-
-def test_pass_through_fit_makes_the_rule_the_baseline(plus_spec, plus_world):
-    net = _net()
-    pos = torch.tensor([[[0.7, 2.4], [3.4, 1.2], [4.6, 3.3]]], dtype=torch.float64)
-    gid = torch.tensor([[0, 2, 1]])
-    base = BaselinePolicy(plus_world)(pos, gid)
-    before = (LearnedPolicy(plus_world, net)(pos, gid) - base).norm().item()
-    loss = pass_through_fit(net, [plus_spec], steps=150, seed=0, batch=256, lr=3e-3)
-    after = (LearnedPolicy(plus_world, net)(pos, gid) - base).norm().item()
-    assert loss < 0.02 and after < 0.25 * before, (loss, before, after)
 
 
 def test_population_fitness_does_not_depend_on_how_the_population_is_split(plus_spec, plus_world):
@@ -99,7 +86,7 @@ def test_checkpoint_resume_continues_bit_identically(tmp_path, plus_spec):
 
 def test_ray_backend_gives_the_in_process_update():
     ray = pytest.importorskip("ray")
-    from model.rl_ray import RayEvaluator
+    from model.training.rl_ray import RayEvaluator
     from tests.model.conftest import PLUS
     from sim.maps import parse_scenario
 

@@ -8,7 +8,7 @@ import torch
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from model.es import (
+from model.training.es import (
     ESConfig, alpha_at, ask, centered_ranks, from_state_dict, init_state, lr_at, perturbation,
     state_dict, tell, wierstra_utilities,
 )

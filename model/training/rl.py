@@ -10,11 +10,11 @@ One iteration ``t``:
    fitness differences come from the candidates alone);
 4. fitness_k = ``R_α`` of environment k; ``tell`` the core, which shapes and steps.
 
-Warm start (no expert knowledge, DESIGN §9): :func:`pass_through_fit` fits the RFU to return
-``v̄`` unchanged, so iteration 0 behaves as the baseline ``π^b``. Starting from IL weights is a
+Warm start (no expert knowledge, DESIGN §9): :func:`~model.training.warm_start.pass_through_fit`
+fits the RFU to return ``v̄`` unchanged, so iteration 0 behaves as the baseline ``π^b``. Starting from IL weights is a
 separate, labelled variant (``init="il"`` in the saved config, method ``rl-es-from-il``).
 
-Backends evaluate step 3: :class:`InProcessEvaluator` (default) or, in :mod:`model.rl_ray`, Ray
+Backends evaluate step 3: :class:`InProcessEvaluator` (default) or, in :mod:`model.training.rl_ray`, Ray
 actors that each hold a replica of the ES state, regenerate their share of the perturbations
 from ``(seed, t, k)`` and receive only the fitness vector to apply the same ``tell``.
 
@@ -40,15 +40,19 @@ from typing import Protocol
 import numpy as np
 import torch
 
-from model.dataset import CHECKPOINT_DIR, atomic_write, read_checkpoint, with_horizon, write_checkpoint
-from model.es import ESConfig, ESState, ask, from_state_dict, init_state, lr_at, state_dict, tell
 from model.grnn import GRNN, GRNNConfig, fill_parameters, parameter_vector
+from model.policies import policy_factory
 from model.policy import LearnedPolicy
+from model.training.checkpoints import CHECKPOINT_DIR, read_checkpoint, write_checkpoint
+from model.training.es import ESConfig, ESState, ask, from_state_dict, init_state, lr_at, state_dict, tell
+from model.training.plots import plot_evolution
+from model.training.scenarios import Worlds, with_horizon
+from model.training.warm_start import pass_through_fit
 from model.weights import ModelMeta, save
 from sim.episode import EpisodeConfig, rollout
+from sim.files import atomic_write
 from sim.maps import Scenario
 from sim.metrics import soft_min, validation_scores
-from sim.rules import BaselinePolicy, ExpertPolicy
 from sim.world import World
 
 # A candidate whose episode has no finite reward (no eligible agent, or an agent left where SD
@@ -143,19 +147,6 @@ class Evaluator(Protocol):
         ...
 
 
-class Worlds:
-    """Lazily built worlds of a scenario list (a visibility graph costs ~0.5 s on 32×32)."""
-
-    def __init__(self, scenarios: Sequence[Scenario]):
-        self.scenarios = list(scenarios)
-        self._worlds: dict[int, World] = {}
-
-    def __getitem__(self, index: int) -> World:
-        if index not in self._worlds:
-            self._worlds[index] = World.for_scenario(self.scenarios[index])
-        return self._worlds[index]
-
-
 def population_fitness(net: GRNN, world: World, scenario: Scenario, candidates: torch.Tensor, seed: int,
                        alpha: float, episode: EpisodeConfig = EpisodeConfig()) -> tuple[torch.Tensor, list]:
     """Roll out ``P`` candidates as one batch (all with ``seed``); fitness ``R_α`` per candidate.
@@ -190,50 +181,6 @@ class InProcessEvaluator:
         pass
 
 
-# --- warm start ------------------------------------------------------------------------------
-
-def pass_through_fit(net: GRNN, scenarios: Sequence[Scenario], steps: int, seed: int,
-                     batch: int = 1024, lr: float = 1e-3, maps_per_batch: int = 4) -> float:
-    """Fit the RFU to return ``v̄`` unchanged (uses no expert): ``min mean |π_θ − v̄|² / v_max²``.
-
-    States are drawn uniformly in the free blocks of the given maps, with the maps' own group
-    goals; ``v̄ = SP(x, g)`` is the baseline's velocity. Returns the last minibatch's loss.
-    """
-    if steps == 0:
-        return float("nan")
-    gen = torch.Generator().manual_seed(seed)
-    worlds = Worlds(scenarios)
-    optimizer = torch.optim.Adam(net.parameters(), lr=lr)
-    k = min(maps_per_batch, len(scenarios))
-    loss = torch.tensor(float("nan"))
-    net.train()
-    for _ in range(steps):
-        maps = torch.randperm(len(scenarios), generator=gen)[:k].tolist()
-        errors = []
-        for m in maps:
-            world = worlds[m]
-            centres = torch.tensor(world.grid.centres, dtype=torch.float64)  # the grid array is read-only
-            n = batch // k
-            block = torch.randint(len(centres), (n,), generator=gen)
-            pos = centres[block] + torch.rand((n, 2), generator=gen, dtype=torch.float64) - 0.5
-            goal = torch.randint(len(world.goals), (n,), generator=gen)
-            with torch.no_grad():
-                v_bar = world.graph.sp(pos, goal, world.v_max)
-            hidden = net.hidden_states(world.grid)
-            dtype = net.param_dtype()
-            block, offsets = world.grid.locate(pos)
-            v = net.query(hidden, block, offsets.to(dtype), v_bar.to(dtype), v_max=world.v_max)
-            errors.append(((v - v_bar.to(dtype)) ** 2).sum(-1) / world.v_max ** 2)
-        loss = torch.cat(errors).mean()
-        optimizer.zero_grad(set_to_none=True)
-        loss.backward()
-        optimizer.step()
-    net.eval()
-    return float(loss.detach())
-
-
-# --- the loop --------------------------------------------------------------------------------
-
 @dataclass
 class RLState:
     """Everything a run needs to continue (the ES state carries θ, t, α and the seed)."""
@@ -256,17 +203,15 @@ def validate(net: GRNN, theta: torch.Tensor | None, scenarios: Sequence[Scenario
              config: RLConfig, policy: str = "learned") -> dict:
     """R_0 / R_∞ (means and stds over scenarios × runs, finite episodes) of θ, or a reference."""
     seeds = [config.validation_seed + k for k in range(config.validation_runs)]
-    if policy == "learned":
-        probe = GRNN(net.config)
+    models = {}
+    if policy == "learned":  # only then: a new GRNN draws its initial weights from torch's global RNG
+        models["learned"] = probe = GRNN(net.config)
         fill_parameters(probe, theta)
+    _, factory = policy_factory(policy, models.get)
     metrics = []
     for i, scenario in enumerate(scenarios):
         world = worlds[i]
-        if policy == "learned":
-            pi = LearnedPolicy(world, probe)
-        else:
-            pi = BaselinePolicy(world) if policy == "baseline" else ExpertPolicy(world)
-        metrics += rollout(world, with_horizon(scenario, config.horizon), pi, seeds).metrics
+        metrics += rollout(world, with_horizon(scenario, config.horizon), factory(world), seeds).metrics
     return validation_scores(metrics)
 
 
@@ -351,40 +296,6 @@ def load_checkpoint(directory: str | os.PathLike) -> tuple[RLState, RLConfig, GR
     return state, RLConfig.from_dict(json.loads(payload["config"])), GRNNConfig(**payload["architecture"])
 
 
-def plot_convergence(state: RLState, path: Path, smooth: int = 25) -> None:
-    """Validation R_0 / R_∞ per iteration with reference lines, and the training reward (Fig. RLConv)."""
-    import io
-
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(9, 3.6), layout="constrained")
-    FigureCanvasAgg(fig)
-    ax, bx = fig.subplots(1, 2)
-    its = [v["iteration"] for v in state.validation]
-    for key, label, colour in (("R0", "$R_0$", "tab:red"), ("Rinf", r"$R_\infty$", "tab:blue")):
-        ax.plot(its, [v[key] for v in state.validation], "o-", ms=3, color=colour, label=f"{label} RL")
-        for policy, style in (("expert", "--"), ("baseline", ":")):
-            if policy in state.reference:
-                ax.axhline(state.reference[policy][key], color=colour, ls=style, lw=1, label=f"{label} {policy}")
-    ax.set(xlabel="ES iteration", ylabel="fraction of travel (validation)", title="ES convergence")
-    ax.legend(fontsize=7)
-    t = np.array([h["iteration"] for h in state.history])
-    for key, label in (("R0_train", "$R_0$ (population mean)"), ("Rinf_train", r"$R_\infty$ (population mean)"),
-                       ("reward_mean", r"$R_\alpha$ (fitness mean)")):
-        y = np.array([h[key] for h in state.history], dtype=np.float64)
-        if len(y) >= smooth:
-            kernel = np.ones(smooth) / smooth
-            bx.plot(t[smooth - 1:], np.convolve(np.nan_to_num(y), kernel, mode="valid"), label=label)
-        elif len(y):
-            bx.plot(t, y, label=label)
-    bx.set(xlabel="ES iteration", ylabel=f"training scenario (moving mean of {smooth})", title="training reward")
-    bx.legend(fontsize=7)
-    buffer = io.BytesIO()
-    fig.savefig(buffer, format="png", dpi=120)
-    atomic_write(path, buffer.getvalue())
-
-
 def output_hooks(out: str | os.PathLike, config: RLConfig, net: GRNN, dataset: str, radius: float,
                  v_max: float) -> list[Callable[[RLState, dict], None]]:
     """``on_iteration`` hooks that keep ``out`` (see the module docstring)."""
@@ -399,7 +310,7 @@ def output_hooks(out: str | os.PathLike, config: RLConfig, net: GRNN, dataset: s
         record = {"config": config.to_dict(), "dataset": dataset, "reference": state.reference,
                   "validation": state.validation, "iterations": state.history}
         atomic_write(out / "history.json", (json.dumps(record, allow_nan=True) + "\n").encode())
-        plot_convergence(state, out / "rl_convergence.png")
+        plot_evolution(state.validation, state.history, state.reference, out / "rl_convergence.png")
         model = GRNN(net.config)
         fill_parameters(model, state.es.theta)
         last = state.validation[-1] if state.validation else {}

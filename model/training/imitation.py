@@ -40,17 +40,17 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from model.dataset import (
-    CHECKPOINT_DIR, DemoSet, MixturePolicy, Samples, atomic_write, collect, plot_convergence, read_checkpoint,
-    write_checkpoint,
-)
 from model.grnn import GRNN, GRNNConfig
+from model.policies import policy_factory
 from model.policy import LearnedPolicy
+from model.training.checkpoints import CHECKPOINT_DIR, read_checkpoint, write_checkpoint
+from model.training.demos import DemoSet, MixturePolicy, Samples, collect
+from model.training.plots import plot_imitation
 from model.weights import ModelMeta, save
 from sim.blocks import BlockGrid
+from sim.files import atomic_write
 from sim.maps import Scenario
 from sim.metrics import validation_scores
-from sim.rules import BaselinePolicy
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -233,14 +233,15 @@ def validate(net: GRNN, scenarios: Sequence[Scenario], config: DaggerConfig,
     """R_0 and R_∞ (mean and std over scenarios × runs) and the IL loss on the visited states.
 
     Args:
-        policy: ``"learned"`` (the net), ``"expert"`` or ``"baseline"`` (reference lines).
+        policy: ``"learned"`` (the net), ``"expert"`` or ``"baseline"`` (reference lines), by
+            :func:`~model.policies.policy_factory`.
     """
     seeds = [config.validation_seed + k for k in range(config.validation_runs)]
-    factories = {"learned": lambda w, e: LearnedPolicy(w, net), "expert": lambda w, e: e,
-                 "baseline": lambda w, e: BaselinePolicy(w)}
+    _, factory = policy_factory(policy, {"learned": net}.get)
     metrics, errors = [], []
     for scenario in scenarios:
-        samples, result, world = collect(scenario, factories[policy], seeds, config.sample_every, config.horizon)
+        samples, result, world = collect(scenario, lambda world, expert: factory(world), seeds, config.sample_every,
+                                         config.horizon)
         metrics += result.metrics
         if policy == "learned" and len(samples):
             with torch.no_grad():
@@ -280,11 +281,11 @@ def run_round(state: DaggerState, train: Sequence[Scenario], validation: Sequenc
     for n, (c, s) in enumerate(zip(chosen, seeds)):
         phase(i, f"rollout {n + 1}/{len(chosen)}")
 
-        def policy_for(world, expert):
+        def mixture(world, expert):
             learned = LearnedPolicy(world, learner) if learner is not None else expert
             return MixturePolicy(expert, learned, beta, gen)
 
-        samples, _, _ = collect(train[c], policy_for, s, config.sample_every, config.horizon)
+        samples, _, _ = collect(train[c], mixture, s, config.sample_every, config.horizon)
         state.data.add(state.data.map_index(train[c]), samples, gen)
         new += len(samples)
     rollout_s = time.perf_counter() - start
@@ -384,7 +385,7 @@ def output_hooks(out: str | os.PathLike, config: DaggerConfig, dataset: str,
         record = {"config": config.to_dict(), "dataset": dataset, "reference": state.reference,
                   "rounds": state.history}
         atomic_write(out / "history.json", (json.dumps(record, indent=1, allow_nan=True) + "\n").encode())
-        plot_convergence(state.history, state.reference, out / "il_convergence.png")
+        plot_imitation(state.history, state.reference, out / "il_convergence.png")
         metrics = {k: report[k] for k in ("R0", "Rinf", "R0_std", "Rinf_std", "val_loss", "loss_after")}
         save(out, state.net, ModelMeta(radius=radius, v_max=v_max, dataset=dataset, method="il-dagger",
                                        iterations=state.round * config.iterations, rounds=state.round,

@@ -1,4 +1,4 @@
-"""Ray backend for :mod:`model.rl`: the population of one ES iteration spread over actors.
+"""Ray backend for :mod:`model.training.rl`: the population of one ES iteration spread over actors.
 
 Salimans et al. 2017's scheme: every actor holds a replica of the ES state (θ, t, α, seed) and
 regenerates the perturbations from ``(seed, t)`` itself, so per iteration only the job (scenario
@@ -16,10 +16,10 @@ from collections.abc import Sequence
 import numpy as np
 import torch
 
-from model.es import ESState, ask, from_state_dict, state_dict, tell
 from model.grnn import GRNN, GRNNConfig
-from model.dataset import with_horizon
-from model.rl import Job, RLConfig, Worlds, population_fitness
+from model.training.es import ESState, ask, from_state_dict, state_dict, tell
+from model.training.rl import Job, RLConfig, population_fitness
+from model.training.scenarios import Worlds, with_horizon
 from sim.maps import Scenario, parse_scenario
 from sim.metrics import validation_scores
 

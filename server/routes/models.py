@@ -3,7 +3,7 @@
 from fastapi import APIRouter, Depends, File, Form, UploadFile
 from fastapi.concurrency import run_in_threadpool
 
-from model.weights import SIDECAR_FILE, WEIGHTS_FILE
+from model import SIDECAR_FILE, WEIGHTS_FILE
 from server.deps import Services, get_services, model_row, require_admin
 from server.schemas import ErrorOut, ModelOut
 

@@ -1,8 +1,9 @@
 """Maps: validate, build blocks, compute and store hidden states; answer rules and velocity queries.
 
 A stored map is its validated JSON (a row) plus ``h^K`` per free block (``hidden.npy``), computed
-once at upload with the map's model. Queries run on an in-memory LRU cache of loaded maps
-(world, net, hidden states), so a query costs one batched SP lookup and one RFU pass.
+once at upload with the map's model. Queries run on an in-memory LRU cache of loaded maps (world
+and the :class:`~model.LearnedPolicy` built from the stored hidden states), so a query costs one
+batched SP lookup and one RFU pass (:meth:`LearnedPolicy.rule <model.LearnedPolicy.rule>`).
 
 Without a learned model (none registered) the rule is the baseline: ``v = clamp(v̄)``; every
 response says which rule answered (``"rule": "baseline"``).
@@ -19,7 +20,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
-from model.grnn import GRNN
+from model import LearnedPolicy
 from server.errors import Invalid, NotFound
 from server.services.models import ModelRegistry
 from server.settings import Settings
@@ -32,19 +33,21 @@ HEADINGS = torch.tensor([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0], [0.0, -1.0]], dtyp
 
 @dataclass
 class LoadedMap:
-    """A map ready for queries. ``lock`` serialises queries, since goal registration mutates the world."""
+    """A map ready for queries. ``lock`` serialises queries, since goal registration mutates the world.
+
+    ``policy`` is the map's learned rule, None where the map has no model (the baseline answers).
+    """
 
     id: str
     spec: object
     world: World
-    net: GRNN | None
-    hidden: torch.Tensor | None
+    policy: LearnedPolicy | None
     model_id: str | None
     lock: threading.Lock = field(default_factory=threading.Lock)
 
     @property
     def rule(self) -> str:
-        return "baseline" if self.net is None else "learned"
+        return "baseline" if self.policy is None else "learned"
 
 
 def _world(spec, radius: float, v_max: float) -> World:
@@ -84,18 +87,17 @@ class MapService:
             radius, v_max = self.settings.default_agent_radius, self.settings.default_agent_v_max
         world = _world(spec, radius, v_max)
         map_id = secrets.token_hex(8)
-        hidden, ms = None, None
+        policy, ms = None, None
         if net is not None:
             start = time.perf_counter()
-            with torch.inference_mode():
-                hidden = net.hidden_states(world.grid)
+            policy = LearnedPolicy(world, net)
             ms = (time.perf_counter() - start) * 1e3
-            self.store.write_hidden(map_id, hidden.numpy())
+            self.store.write_hidden(map_id, policy.hidden.numpy())
         row = {"id": map_id, "name": spec.name, "kind": "scenario" if isinstance(spec, Scenario) else "map",
                "spec": spec.to_dict(), "model_id": model_id, "radius": radius, "v_max": v_max,
                "blocks": world.grid.count, "hidden_state_ms": ms, "created": now()}
         self.store.insert("maps", row)
-        self._remember(LoadedMap(map_id, spec, world, net, hidden, model_id))
+        self._remember(LoadedMap(map_id, spec, world, policy, model_id))
         return row
 
     def list(self) -> list[dict]:
@@ -132,27 +134,24 @@ class MapService:
                 return hit
         row = self.get(map_id)
         spec = parse(row["spec"])  # stored specs were validated at upload; default limits accept them
-        net = self.models.net(row["model_id"]) if row["model_id"] else None
-        hidden = torch.from_numpy(self.store.read_hidden(map_id)) if net is not None else None
-        loaded = LoadedMap(map_id, spec, _world(spec, row["radius"], row["v_max"]), net, hidden, row["model_id"])
+        world = _world(spec, row["radius"], row["v_max"])
+        policy = None
+        if row["model_id"]:
+            hidden = torch.from_numpy(self.store.read_hidden(map_id))
+            policy = LearnedPolicy(world, self.models.net(row["model_id"]), hidden=hidden)
+        loaded = LoadedMap(map_id, spec, world, policy, row["model_id"])
         self._remember(loaded)
         return loaded
 
     # Queries ----------------------------------------------------------------------------------
 
-    def _rule(self, m: LoadedMap, positions: torch.Tensor, v_bar: torch.Tensor,
+    @staticmethod
+    def _rule(m: LoadedMap, positions: torch.Tensor, v_bar: torch.Tensor,
               block: torch.Tensor | None = None) -> torch.Tensor:
-        """``clamp(RFU(h_{I(x)}, x − I(x), v̄))``, or ``clamp(v̄)`` for the baseline. Shapes: [..., 2] -> [..., 2]."""
-        v_max = m.world.v_max
-        if m.net is None:
-            return clamp_speed(v_bar, v_max)
-        dtype = m.hidden.dtype
-        located, offsets = m.world.grid.locate(positions)
-        block = located if block is None else block
-        with torch.inference_mode():
-            v = m.net.query(m.hidden, block, offsets.to(dtype), v_bar.to(dtype), v_max=v_max)
-        # Clamp again in float64: float32 rounding can leave |v| a few ulps above v_max.
-        return clamp_speed(v.to(torch.float64), v_max)
+        """The map's learned rule, or ``clamp(v̄)`` for the baseline. Shapes: [..., 2] -> [..., 2] float64."""
+        if m.policy is None:
+            return clamp_speed(v_bar, m.world.v_max)
+        return m.policy.rule(positions, v_bar, block)
 
     def rules(self, map_id: str) -> tuple[LoadedMap, np.ndarray, np.ndarray]:
         """Rule response per block to the four unit headings at the block centre.
@@ -194,6 +193,8 @@ class MapService:
                 if len(m.world.goals) + len(wanted) > self.settings.max_goals_per_map:
                     # Per-goal distance tables grow with every new goal; start over rather than grow unbounded.
                     m.world = World.build(m.spec, m.world.radius, m.world.v_max)
+                    if m.policy is not None:  # same grid: the stored hidden states still hold
+                        m.policy = LearnedPolicy(m.world, m.policy.net, hidden=m.policy.hidden)
                 ids = m.world.add_goals(wanted)[torch.from_numpy(inverse.reshape(-1))]
                 v_bar[mask] = m.world.graph.sp(pos[mask], ids, m.world.v_max)
             return self._rule(m, pos, v_bar).numpy()

@@ -15,8 +15,7 @@ import shutil
 import threading
 from pathlib import Path
 
-from model.grnn import GRNN
-from model.weights import SIDECAR_FILE, WEIGHTS_FILE, WeightsError, load
+from model import GRNN, SIDECAR_FILE, WEIGHTS_FILE, WeightsError, load
 from server.errors import Invalid, NotFound
 from server.store import Store, now
 
@@ -57,6 +56,10 @@ class ModelRegistry:
                 net, _ = load(self.store.model_dir(model_id))
                 self._nets[model_id] = net
             return self._nets[model_id]
+
+    def lookup(self, model_id: str) -> GRNN | None:
+        """The loaded net of ``model_id``, None where no such model is registered (a policy lookup)."""
+        return self.net(model_id) if self.store.get("models", model_id) is not None else None
 
     def install(self, files: dict[str, bytes], *, model_id: str | None = None, name: str = "",
                 source: str = "upload") -> dict:

@@ -12,15 +12,13 @@ import time
 
 import numpy as np
 
+from model import PolicyError, policy_for
 from server.errors import Invalid, TooLarge
 from server.services.models import ModelRegistry
 from server.settings import Settings
 from sim.episode import EpisodeConfig, rollout
 from sim.maps import Scenario
-from sim.rules import BaselinePolicy, ExpertPolicy, NotARoadMapError
 from sim.world import World
-
-BUILTIN = ("baseline", "expert")
 
 
 def check_budget(spec, runs: int, steps: int | None, settings: Settings) -> int:
@@ -45,18 +43,11 @@ def check_budget(spec, runs: int, steps: int | None, settings: Settings) -> int:
 
 
 def _policy(name: str, world: World, models: ModelRegistry):
-    if name == "baseline":
-        return BaselinePolicy(world)
-    if name == "expert":
-        try:
-            return ExpertPolicy(world)
-        except NotARoadMapError as err:
-            raise Invalid([("policy", str(err))]) from None
-    from model.policy import LearnedPolicy
-
-    if models.store.get("models", name) is None:
-        raise Invalid([("policy", f"unknown policy {name!r}: 'baseline', 'expert' or a registered model id")])
-    return LearnedPolicy(world, models.net(name))
+    """``baseline``, ``expert`` or a registered model id (never a path) bound to ``world``; else 422."""
+    try:
+        return policy_for(name, world, models.lookup)
+    except PolicyError as err:
+        raise Invalid([("policy", str(err))]) from None
 
 
 def _finite(value):

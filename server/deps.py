@@ -93,7 +93,3 @@ def agent_arrays(body: VelocitiesIn, settings: Settings) -> tuple[np.ndarray, ..
     tentative = np.array([a.tentative_velocity or (0.0, 0.0) for a in body.agents], dtype=np.float64).reshape(n, 2)
     has_goal = np.array([a.goal is not None for a in body.agents], dtype=bool)
     return positions, goals, tentative, has_goal
-
-
-def velocity_batch(body: VelocitiesIn, settings: Settings = Depends(get_settings)) -> tuple[np.ndarray, ...]:
-    return agent_arrays(body, settings)

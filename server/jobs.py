@@ -1,4 +1,4 @@
-"""Training jobs: each runs ``traffic-rules train-il`` or ``train-rl`` in its own worker process, never in the server.
+"""Training jobs: each runs in its own worker process (:mod:`server.worker`), never in the server.
 
 A job's row (state, pid, request) lives in the database and its run directory under
 ``<data>/jobs/<id>/`` holds the worker's log, checkpoint, ``history.json`` and, at the end,
@@ -10,8 +10,6 @@ The worker runs in its own session, so a server killed with SIGKILL leaves it ru
 next start a ``running`` job whose worker is still alive is adopted and followed again, and one
 whose worker is gone is marked ``interrupted``; ``resume`` restarts it with ``--resume`` from its
 last checkpoint. A graceful shutdown stops the workers and marks their jobs ``interrupted`` too.
-
-Run as ``python -m server.jobs OUT train-il|train-rl [options]`` this module is the worker itself.
 """
 
 from __future__ import annotations
@@ -28,19 +26,19 @@ import threading
 import time
 from pathlib import Path
 
+from model.training.imitation import DaggerConfig
+from model.training.rl import RLConfig
+from model.training.runs import UNSEEN, is_test_set
 from server.errors import Conflict, Invalid, NotFound, NotImplementedYet
 from server.services.models import ModelRegistry
 from server.settings import PROJECT_ROOT, Settings
-from server.store import Store, atomic_write, now
+from server.store import Store, now
+from server.worker import EXIT_FILE
 
 log = logging.getLogger(__name__)
 TERMINAL = ("succeeded", "failed", "cancelled", "interrupted")
-_FLAGS = {"rounds": "--rounds", "scenarios_per_round": "--scenarios-per-round", "iterations": "--iterations",
-          "runs_per_scenario": "--runs-per-scenario", "horizon": "--horizon", "lr": "--lr", "seed": "--seed",
-          "validation_count": "--validation-count", "population": "--population", "init": "--init"}
-_COMMAND = {"il": "train-il", "rl": "train-rl"}
-DEFAULT_ROUNDS = 20  # model.imitation.DaggerConfig.rounds
-DEFAULT_ITERATIONS = 3000  # model.rl.RLConfig.iterations
+_KINDS = ("il", "rl")
+_WORKER = "server.worker"
 _GRACE_S = 5.0
 
 
@@ -60,7 +58,7 @@ def _is_worker(pid: int, out: Path) -> bool:
         cmdline = Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0")
     except OSError:
         return False
-    return b"server.jobs" in cmdline and str(out).encode() in cmdline
+    return _WORKER.encode() in cmdline and str(out).encode() in cmdline
 
 
 def _json_safe(value):
@@ -134,12 +132,12 @@ class JobManager:
 
     def submit(self, request: dict) -> dict:
         """Validate a job request and start its worker. Returns the job's row."""
-        if request["kind"] not in _COMMAND:
+        if request["kind"] not in _KINDS:
             raise NotImplementedYet(f"unknown job kind {request['kind']!r}")
         scenarios = self._folder("scenarios", request["scenarios"])
         validation = self._folder("validation", request["validation"])
-        if "scenarios/test" in validation.as_posix():
-            raise Invalid([("validation", "the test set must stay unseen; validate on another set")])
+        if is_test_set(validation):
+            raise Invalid([("validation", UNSEEN)])
         if request["kind"] == "rl" and validation == scenarios:
             raise Invalid([("validation", "must be kept apart from the training scenarios")])
         with self._lock:
@@ -159,7 +157,7 @@ class JobManager:
             raise Conflict(f"job {job_id} is {row['state']}; only interrupted, failed or cancelled jobs resume")
         with self._lock:
             self._check_capacity()
-            (self.store.job_dir(job_id) / "exit.json").unlink(missing_ok=True)
+            (self.store.job_dir(job_id) / EXIT_FILE).unlink(missing_ok=True)
             self.store.update("jobs", job_id, state="running", error=None, updated=now())
             self._launch(job_id, row["request"], resume=True)
         return self.get(job_id)
@@ -200,12 +198,12 @@ class JobManager:
         status, config = lines[-1] if lines else "", row["request"].get("config", {})
         if row["kind"] == "rl":
             its = record.get("iterations", [])
-            progress = {"iteration": len(its), "iterations": config.get("iterations") or DEFAULT_ITERATIONS,
+            progress = {"iteration": len(its), "iterations": config.get("iterations") or RLConfig.iterations,
                         "status": status, "last": its[-1] if its else None}
             history = record.get("validation", [])
         else:
             history = record.get("rounds", [])
-            progress = {"round": len(history), "rounds": config.get("rounds") or DEFAULT_ROUNDS, "status": status}
+            progress = {"round": len(history), "rounds": config.get("rounds") or DaggerConfig.rounds, "status": status}
         return {**row, "model": row["model_id"], "history": _json_safe(history), "progress": _json_safe(progress)}
 
     # Workers ----------------------------------------------------------------------------------
@@ -218,11 +216,11 @@ class JobManager:
 
     def _launch(self, job_id: str, request: dict, resume: bool) -> None:
         out = self.store.job_dir(job_id)
-        args = [sys.executable, "-m", "server.jobs", str(out), _COMMAND[request["kind"]],
+        args = [sys.executable, "-m", _WORKER, str(out), request["kind"],
                 "--scenarios", request["scenarios_path"], "--validation", request["validation_path"]]
-        for key, value in request.get("config", {}).items():
-            if value is not None:
-                args += [_FLAGS[key], str(value)]
+        config = {k: v for k, v in request.get("config", {}).items() if v is not None}
+        if config:
+            args += ["--config", json.dumps(config)]
         if resume:
             args.append("--resume")
         with open(out / "log.txt", "ab") as logf:
@@ -269,7 +267,7 @@ class JobManager:
     def _finish(self, job_id: str, rc: int | None) -> None:
         out = self.store.job_dir(job_id)
         try:
-            rc = json.loads((out / "exit.json").read_text())["rc"]
+            rc = json.loads((out / EXIT_FILE).read_text())["rc"]
         except (OSError, ValueError, KeyError):
             pass  # killed before it could write one: the process status (if ours) is all there is
         if rc != 0:
@@ -285,20 +283,3 @@ class JobManager:
             self.store.update("jobs", job_id, state="failed", updated=now(), error=f"model not registered: {err}")
             return
         self.store.update("jobs", job_id, state="succeeded", model_id=model_id, updated=now())
-
-
-def worker_main(argv: list[str]) -> int:
-    """Run ``train-il|train-rl --out OUT ...`` and record its exit status in ``OUT/exit.json``."""
-    from server.cli import main
-
-    out, command = Path(argv[0]), argv[1]
-    try:
-        rc = main([command, "--out", str(out), *argv[2:]])
-    except SystemExit as err:
-        rc = err.code if isinstance(err.code, int) else 1
-    atomic_write(out / "exit.json", json.dumps({"rc": rc}).encode())
-    return rc
-
-
-if __name__ == "__main__":
-    sys.exit(worker_main(sys.argv[1:]))

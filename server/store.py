@@ -42,12 +42,6 @@ CREATE TABLE IF NOT EXISTS jobs (
 _JSON_COLUMNS = {"spec", "meta", "request"}
 
 
-def atomic_write(path: Path, data: bytes) -> None:
-    """Durable write that also creates the folder (the store lays out its tree lazily)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    files.atomic_write(path, data)
-
-
 class Store:
     """SQLite rows and data files of one data directory; safe to share between threads.
 
@@ -127,7 +121,9 @@ class Store:
 
         buf = io.BytesIO()
         np.save(buf, np.ascontiguousarray(hidden), allow_pickle=False)
-        atomic_write(self.map_dir(map_id) / "hidden.npy", buf.getvalue())
+        path = self.map_dir(map_id) / "hidden.npy"
+        path.parent.mkdir(parents=True, exist_ok=True)  # the store lays out its tree lazily
+        files.atomic_write(path, buf.getvalue())
 
     def read_hidden(self, map_id: str) -> np.ndarray:
         return np.load(self.map_dir(map_id) / "hidden.npy", allow_pickle=False)

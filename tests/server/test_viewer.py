@@ -11,7 +11,8 @@ viser = pytest.importorskip("viser")
 
 from model.policy import LearnedPolicy  # noqa: E402
 from model.weights import load as load_model  # noqa: E402
-from server.viewer import MAX_STEPS_PER_FRAME, Viewer, grid_segments, obstacle_mesh  # noqa: E402
+from server.scene import grid_segments, obstacle_mesh  # noqa: E402
+from server.viewer import MAX_STEPS_PER_FRAME, Viewer  # noqa: E402
 from sim.maps import parse_scenario  # noqa: E402
 from sim.rules import BaselinePolicy, ExpertPolicy  # noqa: E402
 from tests.support import free_port, service_in_thread  # noqa: E402

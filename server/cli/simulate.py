@@ -1,0 +1,96 @@
+"""Simulation commands: ``simulate`` (one scenario, seeded runs) and ``evaluate`` (Table I over a set)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from server.cli.common import EXIT_INVALID, json_files, policy, positive, scenario_or_exit
+
+
+def _fmt_stat(values) -> str:
+    import numpy as np
+
+    a = np.asarray(values, dtype=np.float64)
+    return f"{np.nanmean(a):.3f} ± {np.nanstd(a):.3f}"
+
+
+def cmd_simulate(args: argparse.Namespace) -> int:
+    import time
+
+    import numpy as np
+
+    from sim.episode import EpisodeConfig, rollout
+    from sim.world import World
+
+    spec = scenario_or_exit(args.scenario)
+    name, factory = policy(args.policy)
+    world = World.for_scenario(spec)
+    start = time.perf_counter()
+    result = rollout(world, spec, factory(world), seeds=[args.seed + k for k in range(args.runs)],
+                     config=EpisodeConfig(record=bool(args.trajectory)))
+    wall = time.perf_counter() - start
+    rows = [m.as_dict() | {"seed": args.seed + k} for k, m in enumerate(result.metrics)]
+    if args.trajectory:
+        t = result.trajectory
+        np.savez_compressed(args.trajectory, positions=t.positions.astype(np.float32), alive=t.alive, group=t.group,
+                            scenario=json.dumps(spec.to_dict()), policy=name, seeds=np.array([r["seed"] for r in rows]))
+    if args.json:
+        print(json.dumps({"scenario": spec.name, "policy": name, "runs": rows, "wall_s": wall}, indent=1))
+        return 0
+    print(f"{spec.name} with {name}: {args.runs} run(s), {spec.horizon} steps, {wall:.2f} s")
+    print("seed  R_0    R_∞    delivered  stuck  collisions  min sep")
+    for r in rows:
+        print(f"{r['seed']:<5} {r['R0']:.3f}  {r['Rinf']:.3f}  {r['delivered']:>9}  {r['stuck']:>5}  "
+              f"{r['collisions']:>10}  {r['min_separation']:.3f}")
+    print(f"mean  R_0 {_fmt_stat([r['R0'] for r in rows])}, R_∞ {_fmt_stat([r['Rinf'] for r in rows])}, "
+          f"delivered {_fmt_stat([r['delivered'] for r in rows])}, stuck {_fmt_stat([r['stuck'] for r in rows])}")
+    if args.trajectory:
+        print(f"trajectory written to {args.trajectory}")
+    return 0
+
+
+def cmd_evaluate(args: argparse.Namespace) -> int:
+    from sim.evaluate import evaluate, table
+    from sim.maps import Scenario
+
+    files = json_files([args.scenarios])
+    scenarios = [scenario_or_exit(str(f)) for f in files]
+    if not scenarios:
+        print(f"error {args.scenarios}: no scenario files", file=sys.stderr)
+        return EXIT_INVALID
+    policies = dict(policy(p) for p in args.policies.split(","))
+
+    def progress(policy: str, scenario: str) -> None:
+        if not args.quiet:
+            print(f"  {policy}: {scenario}", file=sys.stderr, flush=True)
+
+    results = evaluate([s for s in scenarios if isinstance(s, Scenario)], policies, runs=args.runs,
+                       seed=args.seed, progress=progress)
+    results["scenario_dir"] = args.scenarios
+    print(table(results))
+    if args.json:
+        Path(args.json).write_text(json.dumps(results, indent=1))
+    return 0
+
+
+def add_parsers(sub) -> None:
+    p = sub.add_parser("simulate", help="run a scenario with a policy and print the metrics")
+    p.add_argument("scenario")
+    p.add_argument("--policy", default="baseline", help="baseline | expert | a model directory (models/il)")
+    p.add_argument("--runs", type=positive, default=1, help="seeded runs, simulated as one batch")
+    p.add_argument("--seed", type=int, default=0, help="run k uses seed + k")
+    p.add_argument("--trajectory", help="write positions per step to this .npz for playback")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(run=cmd_simulate)
+
+    p = sub.add_parser("evaluate", help="Table I: policies on a scenario set, mean ± std over scenarios × runs")
+    p.add_argument("--scenarios", required=True, help="folder of scenario files")
+    p.add_argument("--policies", default="baseline,expert", help="comma-separated; NAME=TARGET names a policy")
+    p.add_argument("--runs", type=positive, default=10)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--json", metavar="OUT", help="write all results as JSON to OUT")
+    p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    p.set_defaults(run=cmd_evaluate)

@@ -1,0 +1,73 @@
+"""Training commands: ``train-il`` (DAgger) and ``train-rl`` (evolution strategies).
+
+Each builds a request of :mod:`model.training.runs` from its flags and runs it in this process
+with :func:`server.worker.run`, which the service's job worker runs too: one set of rules for
+starting and resuming a run, one progress bar, one set of messages. Flags left out are left to
+the request's defaults (the scenario folders, ``--validation-count`` 6 for IL and 4 for RL, one
+thread, ``--init pass-through``, the in-process backend).
+"""
+
+from __future__ import annotations
+
+import argparse
+from dataclasses import fields
+
+from server.cli.common import positive
+
+
+def _request(kind, args: argparse.Namespace):
+    """The request of type ``kind`` holding every flag the user gave."""
+    given = {f.name: getattr(args, f.name) for f in fields(kind) if getattr(args, f.name, None) is not None}
+    return kind(**given)
+
+
+def cmd_train_il(args: argparse.Namespace) -> int:
+    from model.training.runs import ImitationRequest
+    from server.worker import run
+
+    return run(_request(ImitationRequest, args))
+
+
+def cmd_train_rl(args: argparse.Namespace) -> int:
+    from model.training.runs import EvolutionRequest
+    from server.worker import run
+
+    return run(_request(EvolutionRequest, args))
+
+
+def add_parsers(sub) -> None:
+    p = sub.add_parser("train-il", help="imitation learning (DAgger) of the GRNN from the road-rule expert")
+    p.add_argument("--out", required=True, help="run directory: weights, checkpoint, history, plot")
+    p.add_argument("--scenarios", help="training scenario folder")
+    p.add_argument("--validation", help="held-out validation scenario folder")
+    p.add_argument("--validation-count", type=positive, help="first N validation scenarios")
+    p.add_argument("--rounds", type=positive, help="DAgger rounds (default 20; may be raised on --resume)")
+    p.add_argument("--resume", action="store_true", help="continue the run in --out from its checkpoint")
+    p.add_argument("--scenarios-per-round", type=positive, help="training scenarios per round (default 24)")
+    p.add_argument("--iterations", type=positive, help="Adam steps per round (default 1000)")
+    p.add_argument("--runs-per-scenario", type=positive, help="seeded environments per scenario (default 2)")
+    p.add_argument("--horizon", type=positive, help="steps per rollout (default: the scenario's)")
+    p.add_argument("--lr", type=float, help="Adam learning rate after round 0 (default 1e-4)")
+    p.add_argument("--seed", type=int, help="seed of the run (default 0)")
+    p.add_argument("--threads", type=positive, help="torch CPU threads (default 1)")
+    p.set_defaults(run=cmd_train_il)
+
+    p = sub.add_parser("train-rl", help="reinforcement learning (evolution strategies) of the GRNN, no expert")
+    p.add_argument("--out", required=True, help="run directory: weights, checkpoint, history, plot")
+    p.add_argument("--scenarios", help="training scenario folder")
+    p.add_argument("--validation", help="held-out validation folder (apart from the training and the test set)")
+    p.add_argument("--validation-count", type=positive, help="first N validation scenarios")
+    p.add_argument("--iterations", type=positive, help="ES iterations (default 3000; may be raised on --resume)")
+    p.add_argument("--resume", action="store_true", help="continue the run in --out from its checkpoint")
+    p.add_argument("--population", type=positive, help="perturbations per iteration, even (default 20)")
+    p.add_argument("--lr", type=float, help="ES step size η before iteration 5000 (default: the paper's 2e-4)")
+    p.add_argument("--init",
+                   help="'pass-through' (RFU fitted to return v̄, default), 'random', or a model directory "
+                        "(an IL-initialised variant, labelled rl-es-from-il)")
+    p.add_argument("--horizon", type=positive, help="steps per rollout (default: the scenario's)")
+    p.add_argument("--backend", choices=["inprocess", "ray"],
+                   help="where the population is simulated (ray: pip install 'traffic-rules[ray]')")
+    p.add_argument("--workers", type=positive, help="Ray workers (--backend ray)")
+    p.add_argument("--seed", type=int, help="seed of the run (default 0)")
+    p.add_argument("--threads", type=positive, help="torch CPU threads (default 1)")
+    p.set_defaults(run=cmd_train_rl)

@@ -35,12 +35,22 @@ def cmd_train_rl(args: argparse.Namespace) -> int:
     return run(_request(EvolutionRequest, args))
 
 
-def add_parsers(sub) -> None:
-    p = sub.add_parser("train-il", help="imitation learning (DAgger) of the GRNN from the road-rule expert")
+def _run_directory(p, validation_help: str) -> None:
+    """The flags every training command starts with: where the run lives and what it sees."""
     p.add_argument("--out", required=True, help="run directory: weights, checkpoint, history, plot")
     p.add_argument("--scenarios", help="training scenario folder")
-    p.add_argument("--validation", help="held-out validation scenario folder")
+    p.add_argument("--validation", help=validation_help)
     p.add_argument("--validation-count", type=positive, help="first N validation scenarios")
+
+
+def _seed_and_threads(p) -> None:
+    p.add_argument("--seed", type=int, help="seed of the run (default 0)")
+    p.add_argument("--threads", type=positive, help="torch CPU threads (default 1)")
+
+
+def add_parsers(sub) -> None:
+    p = sub.add_parser("train-il", help="imitation learning (DAgger) of the GRNN from the road-rule expert")
+    _run_directory(p, "held-out validation scenario folder")
     p.add_argument("--rounds", type=positive, help="DAgger rounds (default 20; may be raised on --resume)")
     p.add_argument("--resume", action="store_true", help="continue the run in --out from its checkpoint")
     p.add_argument("--scenarios-per-round", type=positive, help="training scenarios per round (default 24)")
@@ -48,15 +58,11 @@ def add_parsers(sub) -> None:
     p.add_argument("--runs-per-scenario", type=positive, help="seeded environments per scenario (default 2)")
     p.add_argument("--horizon", type=positive, help="steps per rollout (default: the scenario's)")
     p.add_argument("--lr", type=float, help="Adam learning rate after round 0 (default 1e-4)")
-    p.add_argument("--seed", type=int, help="seed of the run (default 0)")
-    p.add_argument("--threads", type=positive, help="torch CPU threads (default 1)")
+    _seed_and_threads(p)
     p.set_defaults(run=cmd_train_il)
 
     p = sub.add_parser("train-rl", help="reinforcement learning (evolution strategies) of the GRNN, no expert")
-    p.add_argument("--out", required=True, help="run directory: weights, checkpoint, history, plot")
-    p.add_argument("--scenarios", help="training scenario folder")
-    p.add_argument("--validation", help="held-out validation folder (apart from the training and the test set)")
-    p.add_argument("--validation-count", type=positive, help="first N validation scenarios")
+    _run_directory(p, "held-out validation folder (apart from the training and the test set)")
     p.add_argument("--iterations", type=positive, help="ES iterations (default 3000; may be raised on --resume)")
     p.add_argument("--resume", action="store_true", help="continue the run in --out from its checkpoint")
     p.add_argument("--population", type=positive, help="perturbations per iteration, even (default 20)")
@@ -68,6 +74,5 @@ def add_parsers(sub) -> None:
     p.add_argument("--backend", choices=["inprocess", "ray"],
                    help="where the population is simulated (ray: pip install 'traffic-rules[ray]')")
     p.add_argument("--workers", type=positive, help="Ray workers (--backend ray)")
-    p.add_argument("--seed", type=int, help="seed of the run (default 0)")
-    p.add_argument("--threads", type=positive, help="torch CPU threads (default 1)")
+    _seed_and_threads(p)
     p.set_defaults(run=cmd_train_rl)

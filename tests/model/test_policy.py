@@ -88,3 +88,25 @@ def test_runs_inside_rollout(plus_world, plus_spec, make_net):
     assert len(result.metrics) == 2
     for m in result.metrics:
         assert m.collisions == 0 and m.born > 0
+
+
+def test_rule_is_the_call_after_sp_and_stored_hidden_states_answer_the_same(plus_world, make_net):
+    """What the service relies on: a policy rebuilt from its hidden states answers bit for bit alike."""
+    net = _loud(make_net())
+    policy = LearnedPolicy(plus_world, net)
+    x = torch.rand((3, 7, 2), generator=torch.Generator().manual_seed(0), dtype=torch.float64) * 6
+    gid = torch.randint(3, (3, 7), generator=torch.Generator().manual_seed(1))
+    v_bar = plus_world.graph.sp(x, gid, plus_world.v_max)
+    assert torch.equal(policy.rule(x, v_bar), policy(x, gid))
+    stored = LearnedPolicy(plus_world, net, hidden=torch.from_numpy(policy.hidden.numpy().copy()))
+    assert torch.equal(stored.rule(x, v_bar), policy.rule(x, v_bar))
+    block = plus_world.grid.locate(x)[0]
+    assert torch.equal(stored.rule(x, v_bar, block), policy.rule(x, v_bar))
+
+
+def test_hidden_states_of_another_shape_are_refused(plus_world, make_net):
+    import pytest
+
+    net = make_net()
+    with pytest.raises(ValueError, match="do not fit"):
+        LearnedPolicy(plus_world, net, hidden=torch.zeros((5, net.config.hidden)))

@@ -1,0 +1,57 @@
+"""The rules of a run directory (model.training.runs) that the CLI and the job worker share.
+
+Each refusal here comes before any training, so these tests train nothing.
+"""
+
+import json
+
+import pytest
+
+from model.training.runs import EvolutionRequest, ImitationRequest, RunError, evolution, imitation, is_test_set
+from tests.model.conftest import PLUS
+
+
+@pytest.fixture
+def folders(tmp_path):
+    for name in ("train", "val"):
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "plus.json").write_text(json.dumps(PLUS))
+    return str(tmp_path / "train"), str(tmp_path / "val")
+
+
+def test_the_test_set_is_never_a_validation_set(tmp_path, folders):
+    train, _ = folders
+    assert is_test_set("scenarios/test") and not is_test_set("scenarios/rl_train")
+    for run, kind in ((imitation, ImitationRequest), (evolution, EvolutionRequest)):
+        with pytest.raises(RunError) as err:
+            run(kind(out=tmp_path / "out", scenarios=train, validation="scenarios/test"))
+        assert err.value.path == "scenarios/test"
+        assert err.value.reason == "the test set must stay unseen; validate on another set"
+
+
+def test_es_validates_apart_from_its_training_set(tmp_path, folders):
+    train, _ = folders
+    with pytest.raises(RunError, match="validation scenarios must be kept apart from the training set"):
+        evolution(EvolutionRequest(out=tmp_path / "out", scenarios=train, validation=train))
+
+
+def test_a_run_there_is_continued_only_with_resume(tmp_path, folders):
+    train, val = folders
+    (tmp_path / "out" / "checkpoint").mkdir(parents=True)
+    for run, kind in ((imitation, ImitationRequest), (evolution, EvolutionRequest)):
+        with pytest.raises(RunError) as err:
+            run(kind(out=tmp_path / "out", scenarios=train, validation=val))
+        assert str(err.value) == (f"{tmp_path / 'out' / 'checkpoint'}: a run exists there; pass --resume to continue "
+                                  "it or choose another --out")
+
+
+def test_folders_without_scenarios_and_maps_without_groups_are_refused(tmp_path, folders):
+    train, val = folders
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(RunError) as err:
+        imitation(ImitationRequest(out=tmp_path / "out", scenarios=str(tmp_path / "empty"), validation=val))
+    assert err.value.path is None and str(err.value) == "no training or validation scenarios found"
+    plain = {k: PLUS[k] for k in ("version", "name", "width", "height", "obstacles")}
+    (tmp_path / "val" / "plain.json").write_text(json.dumps(plain))
+    with pytest.raises(RunError, match="a map without groups cannot be simulated"):
+        imitation(ImitationRequest(out=tmp_path / "out", scenarios=train, validation=val))

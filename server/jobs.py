@@ -26,9 +26,9 @@ import threading
 import time
 from pathlib import Path
 
+from model.training import UNSEEN, is_test_set
 from model.training.imitation import DaggerConfig
 from model.training.rl import RLConfig
-from model.training.runs import UNSEEN, is_test_set
 from server.errors import Conflict, Invalid, NotFound, NotImplementedYet
 from server.services.models import ModelRegistry
 from server.settings import PROJECT_ROOT, Settings

@@ -30,16 +30,15 @@ def run(request) -> int:
     The bar and report lines go to stderr, the final summary to stdout, a refusal to stderr as
     ``error PATH: reason``. Returns the exit status: 0, :data:`EXIT_REFUSED` or :data:`EXIT_INTERRUPTED`.
     """
-    from model.training import runs
-    from model.training.progress import Bar
+    from model.training import Bar, ImitationRequest, Interrupted, RunError, evolution, imitation
 
-    train = runs.imitation if isinstance(request, runs.ImitationRequest) else runs.evolution
+    train = imitation if isinstance(request, ImitationRequest) else evolution
     try:
         result = train(request, Bar())
-    except runs.RunError as err:
+    except RunError as err:
         print(f"error: {err}" if err.path is None else f"error {err}", file=sys.stderr)
         return EXIT_REFUSED
-    except runs.Interrupted as err:
+    except Interrupted as err:
         print(err, file=sys.stderr)
         return EXIT_INTERRUPTED
     if result.summary is not None:
@@ -48,7 +47,7 @@ def run(request) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    from model.training.runs import EvolutionRequest, ImitationRequest
+    from model.training import EvolutionRequest, ImitationRequest
 
     parser = argparse.ArgumentParser(prog="python -m server.worker", description="run one training job")
     parser.add_argument("out", help="the job's run directory")

@@ -16,6 +16,14 @@ Inside, in the order data flows::
                     test-set rule; what the ``traffic-rules train-*`` commands and the service's
                     job worker both call
 
-Callers outside ``model`` use :mod:`model.training.runs`; nothing here is imported by
-:mod:`model` itself.
+Callers outside ``model`` use the run API re-exported here (from :mod:`~model.training.runs`
+and :mod:`~model.training.progress`); :mod:`model` itself imports nothing of this package.
 """
+
+from model.training.progress import Bar, Progress
+from model.training.runs import (
+    UNSEEN, EvolutionRequest, ImitationRequest, Interrupted, RunError, RunResult, evolution, imitation, is_test_set,
+)
+
+__all__ = ["UNSEEN", "Bar", "EvolutionRequest", "ImitationRequest", "Interrupted", "Progress", "RunError",
+           "RunResult", "evolution", "imitation", "is_test_set"]

@@ -22,14 +22,14 @@ def _request(kind, args: argparse.Namespace):
 
 
 def cmd_train_il(args: argparse.Namespace) -> int:
-    from model.training.runs import ImitationRequest
+    from model.training import ImitationRequest
     from server.worker import run
 
     return run(_request(ImitationRequest, args))
 
 
 def cmd_train_rl(args: argparse.Namespace) -> int:
-    from model.training.runs import EvolutionRequest
+    from model.training import EvolutionRequest
     from server.worker import run
 
     return run(_request(EvolutionRequest, args))

@@ -169,33 +169,31 @@ def test_agent_slides_along_a_neighbour():
     assert_feasible_motion(s, nxt, 10, 10, [])
 
 
-def test_head_on_in_two_wide_corridor_pass():
-    sim = Simulator(12, 2, np.zeros((0, 4)))
-    goals = [[11.0, 1.0], [1.0, 1.0]]
-    s = state_of([[1.0, 1.0], [11.0, 1.0]])
-    for t in range(200):
+def _walk_home(width, height, start, goals, steps):
+    """Step agents toward their goals, checking every motion; returns (steps taken, agents not home)."""
+    sim = Simulator(width, height, np.zeros((0, 4)))
+    s = state_of(start)
+    for t in range(steps):
         nxt = sim.step(s, toward(s, goals))
-        assert_feasible_motion(s, nxt, 12, 2, [])
+        assert_feasible_motion(s, nxt, width, height, [])
         s = nxt
-        if torch.all((s.positions[0] - torch.tensor(goals)).norm(dim=-1) < 0.05):
+        away = int(((s.positions[0] - torch.tensor(goals)).norm(dim=-1) >= 0.05).sum())
+        if not away:
             break
-    assert t < 199, f"not passed: {s.positions}"
+    return t, away
+
+
+def test_head_on_in_two_wide_corridor_pass():
+    t, away = _walk_home(12, 2, [[1.0, 1.0], [11.0, 1.0]], [[11.0, 1.0], [1.0, 1.0]], 200)
+    assert t < 199, f"{away} not passed"
 
 
 def test_circle_swap_all_arrive():
     n, radius, c = 20, 4.0, 6.0
     ang = 2 * math.pi * np.arange(n) / n
     start = np.stack([c + radius * np.cos(ang), c + radius * np.sin(ang)], -1)
-    goals = 2 * c - start
-    sim = Simulator(12, 12, np.zeros((0, 4)))
-    s = state_of(start)
-    for t in range(600):
-        nxt = sim.step(s, toward(s, goals))
-        assert_feasible_motion(s, nxt, 12, 12, [])
-        s = nxt
-        if torch.all((s.positions[0] - torch.tensor(goals)).norm(dim=-1) < 0.05):
-            break
-    assert t < 599, f"{int(((s.positions[0] - torch.tensor(goals)).norm(dim=-1) >= 0.05).sum())} not arrived"
+    t, away = _walk_home(12, 12, start, 2 * c - start, 600)
+    assert t < 599, f"{away} not arrived"
 
 
 def test_dead_slots_are_ignored():

@@ -78,6 +78,8 @@ class Map(BaseModel):
     model_config = _STRICT
     version: Literal[1]
     name: str = Field(min_length=1, max_length=200)
+    # The kind of site (``roads``, ``warehouse``, ...): results are reported per family.
+    family: str | None = Field(None, pattern=r"^[a-z][a-z0-9_-]{0,39}$")
     width: StrictInt = Field(ge=2)
     height: StrictInt = Field(ge=2)
     obstacles: tuple[tuple[float, float, float, float], ...] = ()
@@ -91,6 +93,7 @@ class Map(BaseModel):
         return {
             "version": self.version,
             "name": self.name,
+            **({"family": self.family} if self.family is not None else {}),
             "width": self.width,
             "height": self.height,
             "obstacles": [[_num(v) for v in o] for o in self.obstacles],

@@ -51,6 +51,7 @@ BAD = [
     ("short point", lambda d: d["groups"][0].update(start=[1]), "groups[0].start[1]", "field required"),
     ("everything blocked", lambda d: d.update(obstacles=[[0, 0, 8, 8]]), "obstacles", "no free block"),
     ("horizon over limit", lambda d: d.update(horizon=10**9), "horizon", "exceeds the limit"),
+    ("bad family", lambda d: d.update(family="Big Warehouse"), "family", "should match pattern"),
 ]
 
 
@@ -92,6 +93,15 @@ def test_defaults_and_round_trip(tmp_path):
     assert again == spec
     assert dumps(again) == path.read_text()
     assert not list(tmp_path.glob(".*.tmp"))
+
+
+def test_family_round_trips_and_is_written_only_when_given(tmp_path):
+    spec = parse_scenario(_with(lambda d: d.update(family="warehouse")))
+    assert spec.family == "warehouse"
+    path = tmp_path / "s.json"
+    save(spec, path)
+    assert json.loads(path.read_text())["family"] == "warehouse" and load(path) == spec
+    assert "family" not in json.loads(dumps(parse_scenario(GOOD)))
 
 
 def test_map_without_groups_is_a_map():

@@ -6,7 +6,7 @@ buildings, then adds variety: a bottleneck (one road, or one long corridor, betw
 districts), rarely a small plaza, removed road segments (merged buildings, T-junctions,
 corners) and cut segments (dead ends). Every edit keeps the free cells one 4-connected
 component. Groups are then placed at block centres at the periphery or at dead ends so that
-their routes oppose, cross, or squeeze through the bottleneck (``sim._generator_groups``).
+their routes oppose, cross, or squeeze through the bottleneck (``sim.generator.groups_v1``).
 Blocks, their connectivity and neighbours come from ``sim.blocks``.
 
 Everything random comes from the ``numpy.random.Generator`` handed in, so a scenario is a
@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim._generator_groups import hop_distances, place_groups
+from sim.generator.groups_v1 import hop_distances, place_groups
 from sim.blocks import BlockGrid, components, neighbour_free, occupancy
 
 

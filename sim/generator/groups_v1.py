@@ -1,4 +1,4 @@
-"""Group placement of the road-map generator (``sim.generator``), and hop distances on a grid.
+"""Group placement of the road-map generator (``sim.generator.roads_v1``), and hop distances on a grid.
 
 Groups go at block centres at the periphery or at dead ends, so that their routes oppose,
 cross, or squeeze through the bottleneck. Grids here are bool ``[y, x]`` arrays (the
@@ -15,7 +15,7 @@ import numpy as np
 from sim.blocks import DIRECTIONS, neighbour_free
 
 if TYPE_CHECKING:
-    from sim.generator import GeneratorConfig
+    from sim.generator.roads_v1 import GeneratorConfig
 
 # The block network's neighbour order E, N, W, S as (dx, dy); fixed so that routes are reproducible.
 _STEPS = tuple((int(dx), int(dy)) for dx, dy in DIRECTIONS)

@@ -20,6 +20,8 @@ Prints machine info, the command and a Markdown table; saves a log-log plot.
 from __future__ import annotations
 
 import argparse
+import datetime
+import json
 import sys
 import time
 from pathlib import Path
@@ -108,6 +110,7 @@ def main() -> None:
     parser.add_argument("--budget", type=float, default=2.0, help="seconds of repetitions per agent count")
     parser.add_argument("--plot", default="docs/img/inference_cost.png")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--json", help="write the rows, the machine and the command here")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     torch.manual_seed(args.seed)
@@ -193,6 +196,11 @@ def main() -> None:
         print(f"\ntargets at 240 agents: ours {at240['ours']:.3f} ms (< 3 ms: "
               f"{'met' if at240['ours'] < 3 else 'NOT met'}); GNN / ours {ratio:.1f}× "
               f"(≥ 10×: {'met' if ratio >= 10 else 'NOT met'}); paper: {PAPER_MS_AT_240:.0f} ms")
+    if args.json:
+        Path(args.json).write_text(json.dumps({
+            "machine": machine(), "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+            "command": " ".join([Path(sys.executable).name] + sys.argv), "map": spec.name,
+            "threads": torch.get_num_threads(), "hidden_states_ms": hidden_ms, "rows": rows}, indent=1) + "\n")
     path = ROOT / args.plot
     plot(rows, hidden_ms, path, f"{spec.name}, {torch.get_num_threads()} thread(s), median ms per step")
     print(f"plot: {args.plot}")

@@ -2,22 +2,34 @@
 
 Policies are given as factories ``world -> policy`` so that each is bound once per map (the
 learned policy computes its hidden states there).
+
+Nothing is dropped without a word (DESIGN §9): every episode is kept in ``per_scenario``, and
+each summary counts its episodes as scored, unscored (no eligible agent, R is NaN) or non-finite
+(R_∞ = −inf) and names the scenarios of the last two (:attr:`EpisodeMetrics.status`). R means are
+over the scored episodes; every other mean is over all episodes (those metrics are defined for
+every episode), except ``time_ratio``, which needs a delivered agent (its ``n`` says how many).
 """
 
 from __future__ import annotations
 
 import math
 import time
+from collections import Counter
 from collections.abc import Callable, Sequence
 
 import numpy as np
 
 from sim.episode import EpisodeConfig, rollout
 from sim.maps import Scenario
-from sim.metrics import EpisodeMetrics
+from sim.metrics import NONFINITE, SCORED, UNSCORED, EpisodeMetrics
 from sim.world import World
 
 PolicyFactory = Callable[[World], Callable]
+UNLABELLED = "unlabelled"  # the family of scenarios whose file has no ``family``
+
+
+class EvaluationError(ValueError):
+    """A scenario set that cannot be evaluated as given (the message says why)."""
 
 
 def run_scenario(
@@ -31,26 +43,61 @@ def run_scenario(
 
 
 def _stat(values: Sequence[float]) -> dict:
+    """Mean, std and count ``n`` of the values that are not NaN (R callers pass scored episodes only)."""
     a = np.asarray([v for v in values if not math.isnan(v)], dtype=np.float64)
-    return {"mean": float(a.mean()) if len(a) else math.nan, "std": float(a.std()) if len(a) else math.nan}
+    return {"mean": float(a.mean()) if len(a) else math.nan, "std": float(a.std()) if len(a) else math.nan,
+            "n": int(len(a))}
+
+
+def _where(per_scenario: dict[str, list[EpisodeMetrics]], status: str) -> dict[str, int]:
+    """Episodes of ``status`` per scenario, for the scenarios that have any."""
+    counts = {name: sum(m.status == status for m in ms) for name, ms in per_scenario.items()}
+    return {name: n for name, n in counts.items() if n}
 
 
 def summarise(per_scenario: dict[str, list[EpisodeMetrics]]) -> dict:
-    """Aggregate metrics of one policy over scenarios × runs."""
+    """Aggregate metrics of one policy over scenarios × runs.
+
+    Returns:
+        ``R0``, ``Rinf`` (over scored episodes), ``delivered``, ``delivered_per_1k``, ``stuck``,
+        ``stuck_share``, ``time_ratio`` (each ``{"mean", "std", "n"}``), ``stuck_total``,
+        ``scenarios_with_stuck``, ``collisions``, ``min_separation``, ``scenarios``,
+        ``episodes`` = ``episodes_scored + episodes_unscored + episodes_nonfinite``, and
+        ``unscored`` / ``nonfinite``: ``{scenario: episodes}`` where there are any.
+    """
     flat = [m for ms in per_scenario.values() for m in ms]
+    scored = [m for m in flat if m.status == SCORED]
+    unscored, nonfinite = _where(per_scenario, UNSCORED), _where(per_scenario, NONFINITE)
     return {
-        "R0": _stat([m.R0 for m in flat]),
-        "Rinf": _stat([m.Rinf for m in flat]),
+        "R0": _stat([m.R0 for m in scored]),
+        "Rinf": _stat([m.Rinf for m in scored]),
         "delivered": _stat([m.delivered for m in flat]),
+        "delivered_per_1k": _stat([m.delivered_per_1k for m in flat]),
         "stuck": _stat([m.stuck for m in flat]),
+        "stuck_share": _stat([m.stuck_share for m in flat]),
         "stuck_total": int(sum(m.stuck for m in flat)),
         # A scenario counts as congested when any of its runs ends with stuck agents.
         "scenarios_with_stuck": int(sum(any(m.stuck for m in ms) for ms in per_scenario.values())),
         "time_ratio": _stat([m.time_ratio for m in flat]),
         "collisions": int(sum(m.collisions for m in flat)),
-        "min_separation": float(min(m.min_separation for m in flat)),
+        "min_separation": float(min((m.min_separation for m in flat), default=math.inf)),
+        "scenarios": len(per_scenario),
         "episodes": len(flat),
+        "episodes_scored": len(scored),
+        "episodes_unscored": sum(unscored.values()),
+        "episodes_nonfinite": sum(nonfinite.values()),
+        "unscored": unscored,
+        "nonfinite": nonfinite,
     }
+
+
+def family_of(scenario: Scenario) -> str:
+    return scenario.family or UNLABELLED
+
+
+def _family_order(families) -> list[str]:
+    """Sorted, with the unlabelled group last."""
+    return sorted(set(families), key=lambda f: (f == UNLABELLED, f))
 
 
 def evaluate(
@@ -62,10 +109,19 @@ def evaluate(
 ) -> dict:
     """Every policy on every scenario, ``runs`` seeded episodes each.
 
+    Raises:
+        EvaluationError: two scenarios share a name (results are keyed by name; one would hide the other).
+
     Returns:
-        ``{"policies": {name: summary}, "scenarios": [...], "runs", "seed", "per_scenario": ...}``
+        ``{"policies": {name: summary}, "families": {family: {name: summary}}, "scenarios": [...],
+        "scenario_families": {scenario: family}, "runs", "seed", "per_scenario": {name: {scenario:
+        [episode metrics]}}}``; a summary is :func:`summarise`'s (``wall_s`` added overall).
     """
-    out: dict = {"policies": {}, "scenarios": [s.name for s in scenarios], "runs": runs, "seed": seed,
+    twice = [n for n, c in Counter(s.name for s in scenarios).items() if c > 1]
+    if twice:
+        raise EvaluationError(f"scenario names must be unique, repeated: {', '.join(sorted(twice))}")
+    out: dict = {"policies": {}, "families": {}, "scenarios": [s.name for s in scenarios],
+                 "scenario_families": {s.name: family_of(s) for s in scenarios}, "runs": runs, "seed": seed,
                  "per_scenario": {}}
     per: dict[str, dict[str, list[EpisodeMetrics]]] = {name: {} for name in policies}
     wall = dict.fromkeys(policies, 0.0)
@@ -82,19 +138,67 @@ def evaluate(
         summary["wall_s"] = wall[name]
         out["policies"][name] = summary
         out["per_scenario"][name] = {k: [m.as_dict() for m in v] for k, v in per[name].items()}
+    for family in _family_order(out["scenario_families"].values()):
+        names = [s for s, f in out["scenario_families"].items() if f == family]
+        out["families"][family] = {p: summarise({s: per[p][s] for s in names}) for p in policies}
     return out
 
 
-def table(results: dict) -> str:
-    """Markdown table in the shape of the paper's Table I, plus congestion columns."""
-    n = len(results["scenarios"])
+def table(summaries: dict[str, dict]) -> str:
+    """Markdown table in the shape of the paper's Table I, plus throughput and congestion columns.
+
+    Args:
+        summaries: ``{policy: summary}`` (:func:`summarise`), one row each.
+    """
+    n = max((s["scenarios"] for s in summaries.values()), default=0)
     lines = [
-        f"| policy | R_0 | R_∞ | delivered / episode | stuck / episode | scenarios with stuck (of {n}) | collisions |",
-        "|---|---|---|---|---|---|---|",
+        f"| policy | R_0 | R_∞ | delivered / 1k steps | stuck share | scenarios with stuck (of {n}) | collisions "
+        "| scored episodes |",
+        "|---|---|---|---|---|---|---|---|",
     ]
-    for name, s in results["policies"].items():
+    for name, s in summaries.items():
         lines.append(
-            f"| {name} | {s['R0']['mean']:.3f} ± {s['R0']['std']:.3f} | {s['Rinf']['mean']:.3f} ± {s['Rinf']['std']:.3f} "
-            f"| {s['delivered']['mean']:.1f} | {s['stuck']['mean']:.2f} | {s['scenarios_with_stuck']} | {s['collisions']} |"
+            f"| {name} | {_pm(s['R0'], 3)} | {_pm(s['Rinf'], 3)} | {_pm(s['delivered_per_1k'], 1)} "
+            f"| {_pm(s['stuck_share'], 3)} | {s['scenarios_with_stuck']} | {s['collisions']} "
+            f"| {s['episodes_scored']} of {s['episodes']} |"
         )
-    return "\n".join(lines)
+    return "\n".join(lines + notes(summaries))
+
+
+def _pm(stat: dict, digits: int) -> str:
+    return f"{stat['mean']:.{digits}f} ± {stat['std']:.{digits}f}"
+
+
+def notes(summaries: dict[str, dict]) -> list[str]:
+    """One line per kind of episode left out of the R means, saying how many and where.
+
+    ``unscored (no eligible agent): il 10 of 300 episodes (test-015 ×10)``, one entry per policy,
+    or ``each policy ...`` where they all agree; nothing when every episode was scored.
+    """
+    lines = []
+    for key, label in (("unscored", "unscored (no eligible agent)"),
+                       ("nonfinite", "R_∞ = −inf (an agent ended where SD is infinite)")):
+        parts = {name: f"{s['episodes_' + key]} of {s['episodes']} episodes ("
+                       + ", ".join(f"{scenario} ×{k}" for scenario, k in s[key].items()) + ")"
+                 for name, s in summaries.items() if s[key]}
+        if not parts:
+            continue
+        if len(parts) == len(summaries) > 1 and len(set(parts.values())) == 1:
+            text = f"each policy {next(iter(parts.values()))}"
+        else:
+            text = ", ".join(f"{name} {part}" for name, part in parts.items())
+        lines.append(f"{label}, left out of R_0 / R_∞: {text}")
+    return lines
+
+
+def report(results: dict, by: str | None = None) -> str:
+    """The printed result: the overall table, after one table per family when ``by == "family"``."""
+    if by is None:
+        return table(results["policies"])
+    blocks = []
+    for family, summaries in results["families"].items():
+        n = next(iter(summaries.values()))["scenarios"] if summaries else 0
+        blocks.append(f"family {family} ({n} scenario{'s' * (n != 1)}):\n{table(summaries)}")
+    n = len(results["scenarios"])
+    blocks.append(f"all families ({n} scenario{'s' * (n != 1)}):\n{table(results['policies'])}")
+    return "\n\n".join(blocks)

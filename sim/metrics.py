@@ -4,6 +4,9 @@
 eligible set ``A(S)``: agents born at ``t0 ≤ T − 2·SD(x^0, g)/v_max``, i.e. with time for twice
 their free-flow trip (DESIGN §8's answer to "agents born too late to arrive").
 ``R_α = Σ F e^{−αF} / Σ e^{−αF}``: ``R_0`` is the mean, ``R_∞`` the minimum.
+
+An episode's R enters means only when it is *scored* (:attr:`EpisodeMetrics.status`); the
+others are counted, never dropped without a word (DESIGN §9 "Evaluation hides nothing").
 """
 
 from __future__ import annotations
@@ -60,9 +63,17 @@ def soft_min(f: torch.Tensor, alpha: float, mask: torch.Tensor | None = None, di
     return torch.where(mask.any(dim), out, torch.full_like(out, math.nan))
 
 
+SCORED, UNSCORED, NONFINITE = "scored", "unscored", "nonfinite"
+
+
 @dataclass(frozen=True)
 class EpisodeMetrics:
-    """Metrics of one episode in one environment (plain floats/ints, JSON-ready)."""
+    """Metrics of one episode in one environment (plain floats/ints, JSON-ready).
+
+    ``born`` counts the agents spawned in the episode, ``delivered`` those that reached their
+    goal, ``stuck`` those still alive at the horizon that made no progress in the last
+    ``EpisodeConfig.stuck_window`` steps (see :attr:`stuck_share`), ``steps`` is the horizon.
+    """
 
     R0: float
     Rinf: float
@@ -76,7 +87,39 @@ class EpisodeMetrics:
     steps: int
 
     def as_dict(self) -> dict:
+        """The fields only (the properties below follow from them)."""
         return dict(self.__dict__)
+
+    @property
+    def status(self) -> str:
+        """How R enters means: :data:`SCORED`, :data:`UNSCORED` or :data:`NONFINITE`.
+
+        ``unscored``: no agent was eligible, so R_0 and R_∞ are NaN (nothing to measure; a
+        horizon too short for every group). ``nonfinite``: an eligible agent ended where ``SD``
+        is infinite (a spot the inflated free space cannot reach), so ``F = −inf``, R_∞ = −inf
+        and R_0 is NaN (the soft-min's weights are ``0·inf``). ``scored``: both R are finite.
+        """
+        if self.eligible == 0:
+            return UNSCORED
+        return SCORED if math.isfinite(self.R0) and math.isfinite(self.Rinf) else NONFINITE
+
+    @property
+    def delivered_per_1k(self) -> float:
+        """Agents delivered per 1,000 steps: ``delivered / steps · 1000`` (a throughput that,
+        unlike R_∞, one stuck agent among 240 does not set)."""
+        return self.delivered / self.steps * 1000.0
+
+    @property
+    def stuck_share(self) -> float:
+        """The share of born agents stuck at the horizon: ``stuck / born`` (0 when none was born).
+
+        An agent counts as stuck when it is alive at the horizon ``T`` (not delivered) and
+        ``T − t_p ≥ stuck_window`` (100), where ``t_p`` is its birth step or the last check (every
+        ``check_every`` = 10 steps) at which its ``SD`` to the goal had fallen more than
+        ``progress`` (0.1 block) below its value at the previous such step; so an agent born
+        fewer than 100 steps before the horizon is never stuck.
+        """
+        return self.stuck / self.born if self.born else 0.0
 
 
 def _finite_mean_std(values: Sequence[float]) -> tuple[float, float]:
@@ -89,10 +132,14 @@ def validation_scores(metrics: Sequence[EpisodeMetrics]) -> dict:
 
     R is NaN when no agent was eligible, and −inf when an agent ends where ``SD`` is infinite
     (seen on rl_train maps, for the expert too); one such episode would make the mean −inf, so
-    R means and stds are over the finite episodes and ``nonfinite`` counts the others.
+    R means and stds are over the finite (scored) episodes. ``nonfinite`` counts the others, as
+    histories have since before the split (``nonfinite == unscored + minus_inf``): ``unscored``
+    the episodes without an eligible agent, ``minus_inf`` those with R_∞ = −inf.
     """
     (r0, r0_std), (rinf, rinf_std) = _finite_mean_std([m.R0 for m in metrics]), _finite_mean_std([m.Rinf for m in metrics])
+    status = [m.status for m in metrics]
     return {"R0": r0, "Rinf": rinf, "R0_std": r0_std, "Rinf_std": rinf_std,
             "nonfinite": sum(not np.isfinite(m.Rinf) for m in metrics),
+            "unscored": status.count(UNSCORED), "minus_inf": status.count(NONFINITE),
             "delivered": float(np.mean([m.delivered for m in metrics])),
             "stuck": float(np.mean([m.stuck for m in metrics])), "collisions": int(sum(m.collisions for m in metrics))}

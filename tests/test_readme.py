@@ -38,3 +38,16 @@ def test_every_command_in_the_table_exists():
     commands = set(re.findall(r"`traffic-rules (\w[\w-]*)", README))
     known = set(build_parser()._subparsers._group_actions[0].choices)
     assert commands and commands <= known, commands - known
+
+
+def test_the_evaluate_example_prints_what_the_readme_shows(tmp_path, capsys):
+    from server.cli import main
+
+    shown = re.search(r"```\n\$ traffic-rules evaluate (.*?)\n(.*?)```", README, re.S)
+    cross = _json_blocks()[0] | _json_blocks()[1]
+    (tmp_path / "set").mkdir()
+    (tmp_path / "set" / "cross.json").write_text(json.dumps(cross))
+    (tmp_path / "set" / "short.json").write_text(json.dumps(cross | {"name": "short", "horizon": 20}))
+    args = shown.group(1).replace("--scenarios set", f"--scenarios {tmp_path / 'set'}").split()
+    assert main(["evaluate", *args]) == 0
+    assert capsys.readouterr().out == shown.group(2)

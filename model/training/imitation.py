@@ -265,7 +265,8 @@ def run_round(state: DaggerState, train: Sequence[Scenario], validation: Sequenc
     Returns:
         The round's report: ``round, beta, lr, scenarios, new_samples, dataset, seen,
         dataset_bytes, loss_before, loss_after, train_loss, R0, Rinf, R0_std, Rinf_std,
-        nonfinite (episodes left out of the R means), delivered, stuck, collisions, val_loss,
+        nonfinite (episodes left out of the R means: unscored, with no eligible agent, plus
+        minus_inf, with R_∞ = −inf), unscored, minus_inf, delivered, stuck, collisions, val_loss,
         rollout_s, train_s, validate_s``.
     """
     i, gen = state.round, state.generator

@@ -53,7 +53,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
-    from sim.evaluate import evaluate, table
+    from sim.evaluate import EvaluationError, evaluate, report
     from sim.maps import Scenario
 
     files = json_files([args.scenarios])
@@ -67,10 +67,14 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         if not args.quiet:
             print(f"  {policy}: {scenario}", file=sys.stderr, flush=True)
 
-    results = evaluate([s for s in scenarios if isinstance(s, Scenario)], policies, runs=args.runs,
-                       seed=args.seed, progress=progress)
+    try:
+        results = evaluate([s for s in scenarios if isinstance(s, Scenario)], policies, runs=args.runs,
+                           seed=args.seed, progress=progress)
+    except EvaluationError as err:
+        print(f"error {args.scenarios}: {err}", file=sys.stderr)
+        return EXIT_INVALID
     results["scenario_dir"] = args.scenarios
-    print(table(results))
+    print(report(results, by=args.by))
     if args.json:
         Path(args.json).write_text(json.dumps(results, indent=1))
     return 0
@@ -91,6 +95,8 @@ def add_parsers(sub) -> None:
     p.add_argument("--policies", default="baseline,expert", help="comma-separated; NAME=TARGET names a policy")
     p.add_argument("--runs", type=positive, default=10)
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--json", metavar="OUT", help="write all results as JSON to OUT")
+    p.add_argument("--by", choices=["family"], help="also one table per family (the scenario's \"family\"; "
+                   "files without one are \"unlabelled\")")
+    p.add_argument("--json", metavar="OUT", help="write all results as JSON to OUT (per-family summaries always)")
     p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     p.set_defaults(run=cmd_evaluate)

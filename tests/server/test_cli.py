@@ -125,6 +125,39 @@ def test_evaluate_writes_the_json_shape(tmp_path, capsys):
     assert results["scenarios"] == ["cross", "b"] and results["runs"] == 2
 
 
+def test_evaluate_by_family_reports_unscored_episodes(tmp_path, capsys):
+    d = tmp_path / "set"
+    d.mkdir()
+    _write(d, "a.json", dict(CROSS, family="roads"))
+    _write(d, "b.json", dict(CROSS, name="short", family="roads", horizon=20))  # no agent can be eligible
+    _write(d, "c.json", dict(CROSS, name="plain"))
+    out = tmp_path / "r.json"
+    assert main(["evaluate", "--scenarios", str(d), "--policies", "baseline", "--runs", "2", "--by", "family",
+                 "--json", str(out), "--quiet"]) == 0
+    printed = capsys.readouterr().out
+    assert "family roads (2 scenarios):" in printed and "family unlabelled (1 scenario):" in printed
+    assert "all families (3 scenarios):" in printed
+    assert "| delivered / 1k steps | stuck share |" in printed and "| 4 of 6 |" in printed
+    assert "unscored (no eligible agent), left out of R_0 / R_∞: baseline 2 of 6 episodes (short ×2)" in printed
+    results = json.loads(out.read_text())
+    s = results["policies"]["baseline"]
+    assert (s["episodes"], s["episodes_scored"], s["episodes_unscored"], s["episodes_nonfinite"]) == (6, 4, 2, 0)
+    assert s["unscored"] == {"short": 2}
+    assert {"mean", "std", "n"} <= set(s["delivered_per_1k"]) and {"mean", "std", "n"} <= set(s["stuck_share"])
+    assert set(results["families"]) == {"roads", "unlabelled"}
+    assert results["families"]["roads"]["baseline"]["unscored"] == {"short": 2}
+    assert len(results["per_scenario"]["baseline"]["short"]) == 2
+
+
+def test_evaluate_refuses_two_scenarios_with_one_name(tmp_path, capsys):
+    d = tmp_path / "set"
+    d.mkdir()
+    _write(d, "a.json", CROSS)
+    _write(d, "b.json", CROSS)
+    assert main(["evaluate", "--scenarios", str(d), "--runs", "1", "--quiet"]) == 2
+    assert "scenario names must be unique, repeated: cross" in capsys.readouterr().err
+
+
 def test_simulate_with_a_model_directory(tmp_path, capsys):
     import torch
 

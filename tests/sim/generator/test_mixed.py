@@ -33,8 +33,11 @@ def test_same_layout_in_a_fresh_process():
     code = ("import numpy as np; from sim.generator import mixed; "
             "l = mixed.layout(np.random.default_rng(8), 48, 36); "
             "print(l.cells.tobytes().hex(), l.sites.tobytes().hex(), l.kinds)")
-    out = [subprocess.run([sys.executable, "-c", code], cwd=ROOT, check=True, text=True, capture_output=True,
-                          env={"PYTHONHASHSEED": str(h), "OMP_NUM_THREADS": "1"}).stdout for h in (1, 2)]
+    # Both children at once: each spends most of its time importing.
+    children = [subprocess.Popen([sys.executable, "-c", code], cwd=ROOT, text=True, stdout=subprocess.PIPE,
+                                 env={"PYTHONHASHSEED": str(h), "OMP_NUM_THREADS": "1"}) for h in (1, 2)]
+    out = [child.communicate(timeout=120)[0] for child in children]
+    assert [child.returncode for child in children] == [0, 0]
     layout = mixed.layout(np.random.default_rng(8), 48, 36)
     assert out[0] == out[1] == f"{layout.cells.tobytes().hex()} {layout.sites.tobytes().hex()} {layout.kinds}\n"
 

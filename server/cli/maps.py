@@ -8,7 +8,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from server.cli.common import EXIT_INVALID, agent_radius, json_files, spec_or_exit
+from server.cli.common import EXIT_INVALID, agent_radius, json_files, positive, spec_or_exit
 
 
 def _describe(spec) -> str:
@@ -129,22 +129,57 @@ def cmd_path(args: argparse.Namespace) -> int:
 
 
 def cmd_generate(args: argparse.Namespace) -> int:
-    from sim.generator import generate_set
-    from sim.maps import dumps, parse_scenario, save
+    if args.manifest:
+        return _generate_manifest(args)
+    from sim.generator import SetClash, generate, write_set
 
+    missing = [f"--{k}" for k in ("seed", "count", "out") if getattr(args, k) is None]
+    if missing:
+        raise argparse.ArgumentTypeError(f"generate needs {', '.join(missing)} (or --manifest)")
+    if args.only:
+        raise argparse.ArgumentTypeError("--only selects sets of a --manifest")
     out = Path(args.out)
     prefix = args.prefix or out.name.replace("_", "-")
-    specs = [parse_scenario(d) for d in generate_set(args.seed, args.count, prefix)]
-    targets = [out / f"{s.name}.json" for s in specs]
-    clash = [t for t, s in zip(targets, specs) if t.exists() and t.read_text() != dumps(s)]
-    if clash and not args.force:
-        print(f"error {clash[0]}: exists with other content ({len(clash)} such files); "
-              "pass --force to overwrite", file=sys.stderr)
+    sizes = None if args.min_size is None and args.max_size is None else (args.min_size or 12, args.max_size or 32)
+    try:
+        scenarios = generate(args.family, args.seed, args.count, prefix, sizes=sizes,
+                             densities=args.densities and tuple(args.densities), agents=args.agents and tuple(args.agents))
+        write_set(out, scenarios, force=args.force)
+    except SetClash as err:
+        print(f"error {err}", file=sys.stderr)
         return EXIT_INVALID
-    out.mkdir(parents=True, exist_ok=True)
-    for target, spec in zip(targets, specs):
-        save(spec, target)
-    print(f"wrote {len(specs)} scenarios to {out} (seed {args.seed}, prefix {prefix!r})")
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(str(err)) from None
+    print(f"wrote {len(scenarios)} scenarios to {out} (family {args.family}, seed {args.seed}, prefix {prefix!r})")
+    return 0
+
+
+def _generate_manifest(args: argparse.Namespace) -> int:
+    from collections import Counter
+
+    from sim.generator import SetClash, build_sets, load_manifest, write_set
+
+    given = [f"--{k.replace('_', '-')}" for k in ("seed", "count", "out", "prefix", "min_size", "max_size",
+                                                  "densities", "agents") if getattr(args, k) is not None]
+    if given or args.family != "roads_v1":
+        raise argparse.ArgumentTypeError(f"--manifest takes its sets from the file; drop {given or ['--family']}")
+    try:
+        manifest = load_manifest(args.manifest)
+        chosen = [manifest.named(n) for n in (args.only or [s.name for s in manifest.sets])]
+        built = build_sets(manifest, [spec.name for spec in chosen])
+    except (ValueError, KeyError) as err:
+        print(f"error {err}", file=sys.stderr)
+        return EXIT_INVALID
+    root = Path(args.manifest).parent
+    for spec in chosen:
+        scenarios = built[spec.name]
+        try:
+            write_set(root / spec.name, scenarios, force=args.force, prune=True)
+        except SetClash as err:
+            print(f"error {err}", file=sys.stderr)
+            return EXIT_INVALID
+        families = ", ".join(f"{f} {n}" for f, n in Counter(s["family"] for s in scenarios).items())
+        print(f"wrote {len(scenarios)} scenarios to {root / spec.name} (seed {spec.seed}; {families})")
     return 0
 
 
@@ -168,10 +203,19 @@ def add_parsers(sub) -> None:
     p.add_argument("--json", action="store_true")
     p.set_defaults(run=cmd_path)
 
-    p = sub.add_parser("generate", help="generate a deterministic set of road-map scenarios")
-    p.add_argument("--seed", type=int, required=True)
-    p.add_argument("--count", type=int, required=True)
-    p.add_argument("--out", required=True)
+    p = sub.add_parser("generate", help="generate a deterministic set of scenarios: one family, or the sets of a manifest")
+    p.add_argument("--family", default="roads_v1", help="map family (default roads_v1, the v1 road maps)")
+    p.add_argument("--seed", type=int)
+    p.add_argument("--count", type=positive)
+    p.add_argument("--out")
     p.add_argument("--prefix", help="scenario name prefix (default: the output folder's name)")
-    p.add_argument("--force", action="store_true", help="overwrite files that differ")
+    p.add_argument("--min-size", type=int, help="least side in blocks (even; default 12)")
+    p.add_argument("--max-size", type=int, help="largest side in blocks (even; default 32)")
+    p.add_argument("--densities", type=float, nargs=2, metavar=("LO", "HI"),
+                   help="agents per free block, drawn per scenario (v2 families; default 0.1 0.3)")
+    p.add_argument("--agents", type=int, nargs=2, metavar=("LO", "HI"), help="crowd bounds (v2 families; default 20 240)")
+    p.add_argument("--manifest", help="regenerate the sets of this manifest (e.g. scenarios/sets.json), "
+                                      "each into the folder of its name beside the file")
+    p.add_argument("--only", action="append", metavar="SET", help="with --manifest: just this set (repeatable)")
+    p.add_argument("--force", action="store_true", help="overwrite files that differ (with --manifest: and delete stale ones)")
     p.set_defaults(run=cmd_generate)

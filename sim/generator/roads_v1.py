@@ -19,8 +19,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim.generator.groups_v1 import hop_distances, place_groups
-from sim.blocks import BlockGrid, components, neighbour_free, occupancy
+from sim.blocks import BlockGrid, occupancy
+from sim.generator.grid import connected, hop_distances, loops, merge_rectangles, straight_runs
+from sim.generator.groups_v1 import place_groups
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -122,7 +123,7 @@ def generate_scenario(rng: np.random.Generator, name: str,
         if groups is not None:
             return {
                 "version": 1, "name": name, "width": 2 * cw, "height": 2 * ch,
-                "obstacles": _merge_rectangles(~free), "groups": groups,
+                "obstacles": merge_rectangles(~free), "groups": groups,
                 "max_agents": config.max_agents, "horizon": config.horizon,
                 "agent": {"radius": float(config.radius), "v_max": float(config.v_max)},
             }
@@ -167,7 +168,7 @@ def check_scenario(scenario: dict, config: GeneratorConfig = GeneratorConfig()) 
         if not (0 <= x0 < x1 <= w and 0 <= y0 < y1 <= h):
             raise ValueError(f"obstacles[{k}] = {rect}: empty or outside the {w}x{h} map")
     grid = BlockGrid.build(w, h, np.asarray(scenario["obstacles"]))
-    if not _connected(_cells(grid.free)):
+    if not connected(_cells(grid.free)):
         raise ValueError("free cells are not one 4-connected component")
     groups, lo, hi = scenario["groups"], config.min_groups, config.max_groups
     if not lo <= len(groups) <= hi:
@@ -194,11 +195,6 @@ def _block_of(point: list, where: str, grid: BlockGrid) -> tuple[int, int]:
         raise ValueError(f"{where} = {point}: not in a free block")
     bx, by = grid.coords[block]
     return int(bx), int(by)
-
-
-def _connected(free: np.ndarray) -> bool:
-    """True when the free cells are non-empty and one 4-connected component."""
-    return bool(free.any()) and int(components(free).max()) == 0
 
 
 def _road_lines(rng: np.random.Generator, n: int, config: GeneratorConfig) -> list[int] | None:
@@ -241,7 +237,7 @@ def _road_map(rng: np.random.Generator, cw: int, ch: int,
     if rng.random() < config.plaza_prob:
         _open_plaza(rng, free, locked, xroads, yroads, config)
     corridor = {(int(x), int(y)) for y, x in zip(*np.nonzero(free & locked))}
-    segments = _segments(free)
+    segments = straight_runs(free)
     for k in rng.permutation(len(segments)):
         seg = segments[k]
         if any(locked[y, x] for x, y in seg):
@@ -259,15 +255,9 @@ def _road_map(rng: np.random.Generator, cw: int, ch: int,
             trial[y, x] = False
         # Only edits that keep one connected component are taken (no unreachable pockets),
         # and enough loops: a tree of roads is one corridor in disguise, with no route choice.
-        if _connected(trial) and _loops(trial) >= config.min_loops:
+        if connected(trial) and loops(trial) >= config.min_loops:
             free = trial
-    return (free, corridor) if _connected(free) and _loops(free) >= config.min_loops else None
-
-
-def _loops(free: np.ndarray) -> int:
-    """Independent cycles of the cell graph (edges - nodes + 1, for a connected one)."""
-    edges = (free[:, 1:] & free[:, :-1]).sum() + (free[1:, :] & free[:-1, :]).sum()
-    return int(edges) - int(free.sum()) + 1
+    return (free, corridor) if connected(free) and loops(free) >= config.min_loops else None
 
 
 def _open_plaza(rng: np.random.Generator, free: np.ndarray, locked: np.ndarray,
@@ -281,47 +271,3 @@ def _open_plaza(rng: np.random.Generator, free: np.ndarray, locked: np.ndarray,
     if rects:
         x0, x1, y0, y1 = rects[int(rng.integers(len(rects)))]
         free[y0:y1, x0:x1] = True
-
-
-def _segments(free: np.ndarray) -> list[list[tuple[int, int]]]:
-    """Maximal straight runs of road cells with no side branch.
-
-    A run along a row holds free cells whose N and S neighbours are filled (so it ends at
-    junctions, walls or dead ends); columns likewise. Returns lists of (x, y) cells.
-    """
-    east, north, west, south = neighbour_free(free.T)  # indexed [x, y]
-    runs = []
-    for plain, swap in ((free & ~north.T & ~south.T, False), (free.T & ~east & ~west, True)):
-        for r, row in enumerate(np.pad(plain, ((0, 0), (1, 1))).astype(np.int8)):
-            edges = np.flatnonzero(np.diff(row))
-            for c0, c1 in zip(edges[::2], edges[1::2]):
-                runs.append([(r, c) if swap else (c, r) for c in range(int(c0), int(c1))])
-    return runs
-
-
-def _merge_rectangles(filled: np.ndarray) -> list[list[int]]:
-    """Cover filled cells by few disjoint rectangles: greedy row runs grown upwards.
-
-    Args:
-        filled: bool [ch, cw], True = obstacle cell.
-    Returns:
-        list of [x0, y0, x1, y1] in blocks (plain ints, even), disjoint, covering filled.
-    """
-    ch, cw = filled.shape
-    done = np.zeros_like(filled)
-    rects = []
-    for y in range(ch):
-        x = 0
-        while x < cw:
-            if not filled[y, x] or done[y, x]:
-                x += 1
-                continue
-            open_run = filled[y, x:] & ~done[y, x:]
-            x1 = x + (int(np.argmin(open_run)) if not open_run.all() else len(open_run))
-            y1 = y + 1
-            while y1 < ch and filled[y1, x:x1].all() and not done[y1, x:x1].any():
-                y1 += 1
-            done[y:y1, x:x1] = True
-            rects.append([2 * x, 2 * y, 2 * x1, 2 * y1])
-            x = x1
-    return rects

@@ -34,6 +34,9 @@ def _world(data):
 
 
 def test_directed_block_graph_is_strongly_connected_on_every_generated_map():
+    # Every shipped set, v1 and v2, of every family (scenarios/sets.json).
+    assert {p.parent.name for p in SHIPPED} >= {"il_train", "rl_train", "validation", "test", "il_train_v1",
+                                                 "rl_train_v1", "test_v1"}
     for path in SHIPPED:
         grid = BlockGrid.from_map(load(path))
         graph = rule_graph(grid, allowed_moves(grid))

@@ -24,11 +24,12 @@ browser:
 	fi
 
 run: $(STAMP)
-	$(BIN)/traffic-rules validate --summary scenarios/il_train scenarios/rl_train scenarios/test
-	$(BIN)/traffic-rules simulate scenarios/test/test-000.json --policy baseline --runs 3
-	$(BIN)/traffic-rules simulate scenarios/test/test-000.json --policy expert --runs 3
-	$(BIN)/traffic-rules simulate scenarios/test/test-000.json --policy il=models/il --runs 3
-	$(BIN)/traffic-rules simulate scenarios/test/test-000.json --policy rl=models/rl --runs 3
+	$(BIN)/traffic-rules validate --summary scenarios/il_train scenarios/rl_train scenarios/validation scenarios/test \
+	  scenarios/il_train_v1 scenarios/rl_train_v1 scenarios/test_v1
+	$(BIN)/traffic-rules simulate scenarios/test_v1/test-000.json --policy baseline --runs 3
+	$(BIN)/traffic-rules simulate scenarios/test_v1/test-000.json --policy expert --runs 3
+	$(BIN)/traffic-rules simulate scenarios/test_v1/test-000.json --policy il=models/il --runs 3
+	$(BIN)/traffic-rules simulate scenarios/test_v1/test-000.json --policy rl=models/rl --runs 3
 
 serve: $(STAMP)
 	$(BIN)/traffic-rules serve

@@ -52,7 +52,7 @@ def main() -> None:
     print("| scenario | size | max agents | batch s (median) | navigator s | policy s | rest s |")
     print("|---|---|---:|---:|---:|---:|---:|")
     for name in args.scenarios:
-        spec = load(ROOT / "scenarios" / "test" / f"{name}.json")
+        spec = load(ROOT / "scenarios" / "test_v1" / f"{name}.json")
         world = World.for_scenario(spec)
         policy_cls = ExpertPolicy if args.policy == "expert" else BaselinePolicy
         runs = []

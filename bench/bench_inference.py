@@ -1,6 +1,6 @@
 """Per-step inference cost: our environment-centric policy against an agent-centric GNN (Fig. FPS).
 
-Run: ``.venv/bin/python bench/bench_inference.py [--map scenarios/test/test-016.json] [--threads 1]``.
+Run: ``.venv/bin/python bench/bench_inference.py [--map scenarios/test_v1/test-016.json] [--threads 1]``.
 
 On one map, for each agent count, agents stand at random free positions (clear of obstacles by
 the agent radius; agents may overlap each other, which does not change the cost) with the
@@ -102,7 +102,7 @@ def plot(rows: list[dict], hidden_ms: float, path: Path, title: str) -> None:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--map", default="scenarios/test/test-016.json", help="scenario (its goals are used)")
+    parser.add_argument("--map", default="scenarios/test_v1/test-016.json", help="scenario (its goals are used)")
     parser.add_argument("--threads", type=int, default=1, help="torch threads")
     parser.add_argument("--agents", type=int, nargs="+", default=list(AGENTS))
     parser.add_argument("--budget", type=float, default=2.0, help="seconds of repetitions per agent count")

@@ -1,6 +1,6 @@
 """Benchmark ``sim.paths.VisibilityGraph`` on a 32x32 test map (a script, not a test).
 
-Run: ``.venv/bin/python bench/bench_paths.py [--map scenarios/test/test-016.json] [--reps 200]
+Run: ``.venv/bin/python bench/bench_paths.py [--map scenarios/test_v1/test-016.json] [--reps 200]
 [--threads 1] [--road-sides 16 32 64 128 --build-reps 3]`` (``--map synthetic`` uses a generated
 Manhattan grid instead). Prints machine info, then one Markdown table: build time, the batched
 hot path (``sp``, ``sd``) for 40 to 2,000 agents, the dense exact ``distance``, and as a peer in
@@ -118,7 +118,7 @@ def road_builds(sides: list[int], reps: int) -> None:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--map", default=str(Path(__file__).resolve().parents[1] / "scenarios/test/test-016.json"))
+    parser.add_argument("--map", default=str(Path(__file__).resolve().parents[1] / "scenarios/test_v1/test-016.json"))
     parser.add_argument("--reps", type=int, default=200)
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--road-sides", type=int, nargs="*", default=[], help="road maps to time the build on")

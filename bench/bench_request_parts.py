@@ -1,7 +1,7 @@
 """Where one ``POST /maps/{id}/velocities`` spends its server time, part by part, in process.
 
 Run: ``OMP_NUM_THREADS=1 .venv/bin/python bench/bench_request_parts.py [--agents 240] [--reps 300]``.
-Builds the app (``create_app``) on a temporary data directory, uploads ``scenarios/test/test-016.json``
+Builds the app (``create_app``) on a temporary data directory, uploads ``scenarios/test_v1/test-016.json``
 with the default shipped model, then times the route's parts on one goal-form body, median over
 ``--reps``: JSON parse, request validation (``VelocitiesIn``), the agent arrays, the velocities
 (distinct goals, ``SP``, the RFU) and the response encoding. HTTP and the client are not in it:
@@ -46,7 +46,7 @@ def main() -> None:
     settings = Settings(data_dir=tempfile.mkdtemp(prefix="bench-parts-"), api_token="bench")
     app = create_app(settings)
     with TestClient(app):
-        spec = json.loads((ROOT / "scenarios" / "test" / "test-016.json").read_text())
+        spec = json.loads((ROOT / "scenarios" / "test_v1" / "test-016.json").read_text())
         maps = app.state.services.maps
         m = maps.loaded(maps.create(spec, None)["id"])
         goals = np.array([g["goal"] for g in spec["groups"]])

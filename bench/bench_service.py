@@ -48,7 +48,7 @@ sys.path.insert(0, str(ROOT))
 from sim import World, parse  # noqa: E402
 from _machine import machine_info  # noqa: E402
 
-SCENARIO = ROOT / "scenarios" / "test" / "test-016.json"
+SCENARIO = ROOT / "scenarios" / "test_v1" / "test-016.json"
 AGENTS = (1, 40, 240)
 WS_BATCHES = (240, 1000)
 MAP_SIDES = (16, 64, 128)

@@ -224,8 +224,8 @@ def with_max_agents(spec: Scenario, max_agents: int) -> Scenario:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--threads", type=int, default=1, help="torch threads (pyrvo is single-threaded)")
-    parser.add_argument("--small", default="scenarios/test/test-000.json", help="scenario for 1x40 and 20x40")
-    parser.add_argument("--large", default="scenarios/test/test-016.json", help="32x32 scenario for 1x240")
+    parser.add_argument("--small", default="scenarios/test_v1/test-000.json", help="scenario for 1x40 and 20x40")
+    parser.add_argument("--large", default="scenarios/test_v1/test-016.json", help="32x32 scenario for 1x240")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     navigators = ["ours"] + (["orca"] if pyrvo else [])

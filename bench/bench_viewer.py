@@ -70,7 +70,7 @@ def _pct(values: list[float], q: float) -> float:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--scenario", default="scenarios/test/test-016.json", help="the 32×32 test map")
+    parser.add_argument("--scenario", default="scenarios/test_v1/test-016.json", help="the 32×32 test map")
     parser.add_argument("--agents", type=int, default=240, help="max_agents of the scenario")
     parser.add_argument("--policies", nargs="+", default=["baseline", "expert", "il"])
     parser.add_argument("--warmup", type=int, default=400)

@@ -34,7 +34,7 @@ def main() -> None:
     print(f"environment-steps/s: {population * horizon * len(its) / total:,.0f}; "
           f"agent-slot-steps/s: {population * horizon * slots * len(its) / total:,.0f}")
     ref = record["reference"]
-    print("validation (first 4 il_train scenarios x 2 seeds):")
+    print("validation (first 4 il_train_v1 scenarios x 2 seeds):")
     for name in ("baseline", "expert"):
         if name in ref:
             print(f"  {name:<9} R_0 {ref[name]['R0']:.3f}  R_inf {ref[name]['Rinf']:.3f}  stuck {ref[name]['stuck']:.1f}")

@@ -26,7 +26,7 @@ from model import policy_factory
 from sim import EpisodeConfig, World, load, rollout
 
 ROOT = Path(__file__).resolve().parents[1]
-SCENARIOS = ("scenarios/test/test-000.json", "scenarios/test/test-005.json", "scenarios/test/test-016.json")
+SCENARIOS = ("scenarios/test_v1/test-000.json", "scenarios/test_v1/test-005.json", "scenarios/test_v1/test-016.json")
 POLICIES = ("baseline", "expert", "il=models/il", "rl=models/rl", "rl_from_il=models/rl_from_il")
 
 

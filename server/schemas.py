@@ -193,23 +193,23 @@ class RLJobConfig(BaseModel):
 class ILJobIn(BaseModel):
     model_config = ConfigDict(extra="forbid", json_schema_extra={"examples": [{
         "kind": "il", "config": {"rounds": 2, "scenarios_per_round": 4, "iterations": 200},
-        "scenarios": "scenarios/il_train", "validation": "scenarios/rl_train"}]})
+        "scenarios": "scenarios/il_train", "validation": "scenarios/validation"}]})
 
     kind: Literal["il"]
     config: ILConfig = ILConfig()
     scenarios: str = Field("scenarios/il_train", max_length=500, description="scenario folder below the scenarios root")
-    validation: str = Field("scenarios/rl_train", max_length=500, description="validation folder below the scenarios root")
+    validation: str = Field("scenarios/validation", max_length=500, description="validation folder below the scenarios root")
 
 
 class RLJobIn(BaseModel):
     model_config = ConfigDict(extra="forbid", json_schema_extra={"examples": [{
         "kind": "rl", "config": {"iterations": 100}, "scenarios": "scenarios/rl_train",
-        "validation": "scenarios/il_train"}]})
+        "validation": "scenarios/validation"}]})
 
     kind: Literal["rl"]
     config: RLJobConfig = RLJobConfig()
     scenarios: str = Field("scenarios/rl_train", max_length=500, description="scenario folder below the scenarios root")
-    validation: str = Field("scenarios/il_train", max_length=500,
+    validation: str = Field("scenarios/validation", max_length=500,
                             description="validation folder below the scenarios root, apart from the training set")
 
 

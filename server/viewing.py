@@ -2,7 +2,7 @@
 
 ``traffic-rules view`` shows a :class:`Lineup` in :func:`server.viewer.serve`:
 
-- scenarios: every file of ``scenarios/test`` and ``scenarios/examples`` (labelled
+- scenarios: every file of ``scenarios/test``, ``scenarios/test_v1`` and ``scenarios/examples`` (labelled
   ``folder/stem``) and the one asked for;
 - policies: the two rules, every shipped model (``models/*/``), the one asked for
   (:func:`model.policy_factory`) and, with a service, each of its models (``service:<id>``,
@@ -23,7 +23,7 @@ from model import PolicyError, policy_factory
 from model.policies import PolicyFactory
 from sim.maps import Scenario
 
-SCENARIO_DIRS = (Path("scenarios/test"), Path("scenarios/examples"))
+SCENARIO_DIRS = (Path("scenarios/test"), Path("scenarios/test_v1"), Path("scenarios/examples"))
 SHIPPED = Path("models")
 
 

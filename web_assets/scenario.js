@@ -22,8 +22,8 @@ const floats = (xs) => xs.map((x) => new PyFloat(x));
 export function toFileData(s, {pyFloats = false} = {}) {
   const f = pyFloats ? floats : (xs) => [...xs];
   const num = pyFloats ? (x) => new PyFloat(x) : (x) => x;
-  const data = {version: 1, name: s.name, width: s.width, height: s.height,
-                obstacles: s.obstacles.map((o) => [...o])};
+  const data = {version: 1, name: s.name, ...(s.family ? {family: s.family} : {}), width: s.width,
+                height: s.height, obstacles: s.obstacles.map((o) => [...o])};
   if (!s.groups.length) return data;
   data.groups = s.groups.map((g) => ({start: f(g.start), goal: f(g.goal), ...(g.count ? {count: g.count} : {})}));
   data.max_agents = s.max_agents;
@@ -61,7 +61,8 @@ export function dumps(s) {
 
 const isNum = (x) => typeof x === "number" && Number.isFinite(x);
 const isPoint = (p) => Array.isArray(p) && p.length === 2 && p.every(isNum);
-const KNOWN = new Set(["version", "name", "width", "height", "obstacles", "groups", "max_agents", "horizon", "agent"]);
+const KNOWN = new Set(["version", "name", "family", "width", "height", "obstacles", "groups", "max_agents", "horizon",
+                       "agent"]);
 
 // The editor's scenario from file data. Only the shape is checked here, enough to draw it;
 // every rule of the format is the server's to check (its located errors show on the canvas).
@@ -83,6 +84,8 @@ export function fromFileData(data) {
   return {
     scenario: {
       name: typeof data.name === "string" ? data.name : base.name, width: data.width, height: data.height,
+      // The kind of site (sim.maps' optional "family"): kept, so a loaded file saves as it was.
+      ...(typeof data.family === "string" ? {family: data.family} : {}),
       obstacles: obstacles.map((o) => [...o]),
       groups: groups.map((g) => ({start: [...g.start], goal: [...g.goal], ...(g.count ? {count: g.count} : {})})),
       max_agents: data.max_agents ?? base.max_agents, horizon: data.horizon ?? base.horizon, agent,

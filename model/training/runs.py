@@ -36,6 +36,8 @@ from sim.maps import MapError, Scenario
 from sim.maps import load as load_spec
 
 TEST_SET = "scenarios/test"
+# Held out from every training choice: the v2 test set and the v1 one (paper-style, 30 scenarios).
+TEST_SETS = (TEST_SET, "scenarios/test_v1")
 UNSEEN = "the test set must stay unseen; validate on another set"
 
 
@@ -83,7 +85,7 @@ class ImitationRequest(_Request):
     """
 
     scenarios: str = "scenarios/il_train"
-    validation: str = "scenarios/rl_train"
+    validation: str = "scenarios/validation"
     validation_count: int = 6
     rounds: int | None = None
     scenarios_per_round: int | None = None
@@ -101,7 +103,7 @@ class EvolutionRequest(_Request):
     """
 
     scenarios: str = "scenarios/rl_train"
-    validation: str = "scenarios/il_train"
+    validation: str = "scenarios/validation"
     validation_count: int = 4
     population: int | None = None
     init: str = "pass-through"
@@ -120,8 +122,14 @@ class RunResult:
 
 
 def is_test_set(folder: str | os.PathLike) -> bool:
-    """Whether ``folder`` is (inside) the test set, which no training choice may see."""
-    return TEST_SET in Path(folder).resolve().as_posix()
+    """Whether ``folder`` is (inside) a test set (``TEST_SETS``), which no training choice may see.
+
+    Compared by path components, so ``scenarios/test_v1`` is a test set in its own right and
+    ``scenarios/test_extra`` is not one.
+    """
+    parts = Path(folder).resolve().parts
+    held = {tuple(Path(t).parts) for t in TEST_SETS}
+    return any(parts[i:i + 2] in held for i in range(len(parts) - 1))
 
 
 def _scenarios(folder: str) -> list[Scenario]:

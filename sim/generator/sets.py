@@ -1,9 +1,9 @@
 """Scenario sets: one family's run of scenarios, the manifest of every shipped set, and writing a set to disk.
 
 Scenario ``i`` of family ``F`` in a set of seed ``S`` is seeded by
-``SeedSequence([S, crc32(F), i])``: a pure function of ``(S, F, i)`` and its part's ranges,
-the same in every process and whatever else the set holds, so adding a family to a set leaves
-the others' files alone. It is named ``f"{prefix}-{F}-{i:03d}"``. ``roads_v1`` keeps v1's
+``SeedSequence([S, crc32(F), i])``: a pure function of ``(S, F, i)`` and the ranges of its
+part, the same in every process. It is named ``f"{prefix}-{i:03d}-{F}"``, so that a sorted
+folder interleaves the families (its first few files span them). ``roads_v1`` keeps v1's
 seeding (``SeedSequence([S, i])``) and names (``f"{prefix}-{i:03d}"``), and its files gain
 ``"family": "roads_v1"``.
 
@@ -206,7 +206,7 @@ def generate(family: str, seed: int, count: int, prefix: str, *, sizes: tuple[in
         entropy: list[int] = [seed]
     elif family in FAMILIES:
         def draw(rng: np.random.Generator, i: int) -> dict:
-            return generate_scenario(rng, family, FAMILIES[family], f"{prefix}-{family}-{i:03d}", sizes=(lo, hi),
+            return generate_scenario(rng, family, FAMILIES[family], f"{prefix}-{i:03d}-{family}", sizes=(lo, hi),
                                      densities=densities or DEFAULT_DENSITIES, agents=agents or DEFAULT_AGENTS,
                                      config=config)
         entropy = [seed, zlib.crc32(family.encode())]

@@ -37,7 +37,7 @@ def test_validate_good_and_bad(tmp_path, capsys):
 
 
 def test_validate_shipped_sets_summary(capsys):
-    dirs = [str(ROOT / "scenarios" / s) for s in ("il_train", "rl_train", "test")]
+    dirs = [str(ROOT / "scenarios" / s) for s in ("il_train_v1", "rl_train_v1", "test_v1")]
     assert main(["validate", "--summary", *dirs]) == 0
     assert "235 files: 235 valid, 0 invalid" in capsys.readouterr().out
 
@@ -83,6 +83,55 @@ def test_generate_is_deterministic_and_protects_files(tmp_path, capsys):
     assert "pass --force" in capsys.readouterr().err
     assert '"horizon": 400' in first.read_text()  # the user's edit survives
     assert main(["generate", "--seed", "5", "--count", "3", "--out", str(a), "--force"]) == 0
+
+
+def test_generate_v1_by_default_writes_the_shipped_v1_files(tmp_path, capsys):
+    out = tmp_path / "test_v1"
+    assert main(["generate", "--seed", "3", "--count", "4", "--out", str(out), "--prefix", "test"]) == 0
+    assert "family roads_v1, seed 3" in capsys.readouterr().out
+    for path in sorted(out.glob("*.json")):
+        assert path.read_bytes() == (ROOT / "scenarios" / "test_v1" / path.name).read_bytes()
+
+
+def test_generate_a_v2_family_with_its_ranges(tmp_path, capsys):
+    out = tmp_path / "rings"
+    assert main(["generate", "--family", "rings", "--seed", "4", "--count", "2", "--out", str(out),
+                 "--min-size", "40", "--max-size", "44", "--densities", "0.2", "0.3", "--agents", "20", "100"]) == 0
+    files = sorted(out.glob("*.json"))
+    assert [p.name for p in files] == ["rings-000-rings.json", "rings-001-rings.json"]
+    for path in files:
+        data = json.loads(path.read_text())
+        assert data["family"] == "rings" and 40 <= data["width"] <= 44 and 20 <= data["max_agents"] <= 100
+    with pytest.raises(SystemExit):
+        main(["generate", "--family", "castles", "--seed", "1", "--count", "1", "--out", str(out)])
+    assert "unknown family 'castles'" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(["generate", "--seed", "1", "--out", str(out)])
+    assert "needs --count" in capsys.readouterr().err
+
+
+def test_generate_from_a_manifest_regenerates_and_prunes(tmp_path, capsys):
+    manifest = tmp_path / "sets.json"
+    manifest.write_text(json.dumps({"families": ["roads", "corridors"], "sets": [
+        {"name": "a", "seed": 1, "parts": [{"count": 3, "sizes": [12, 16]}]},
+        {"name": "b", "seed": 2, "apart_from": ["a"], "parts": [{"count": 2, "sizes": [12, 14]}]},
+        {"name": "a_v1", "seed": 3, "prefix": "test", "parts": [{"family": "roads_v1", "count": 2}]}]}))
+    assert main(["generate", "--manifest", str(manifest)]) == 0
+    out = capsys.readouterr().out
+    assert "wrote 3 scenarios to" in out and "roads 2, corridors 1" in out
+    assert sorted(p.name for p in (tmp_path / "a").glob("*.json")) == [
+        "a-000-corridors.json", "a-000-roads.json", "a-001-roads.json"]
+    assert (tmp_path / "a_v1" / "test-001.json").read_bytes() == (ROOT / "scenarios/test_v1/test-001.json").read_bytes()
+    (tmp_path / "b" / "stale.json").write_text("{}")
+    assert main(["generate", "--manifest", str(manifest), "--only", "b"]) == 2  # builds a for apart_from, writes b only
+    assert "stale.json: exists with other content" in capsys.readouterr().err
+    assert main(["generate", "--manifest", str(manifest), "--only", "b", "--force"]) == 0
+    assert not (tmp_path / "b" / "stale.json").exists()
+    assert main(["generate", "--manifest", str(manifest), "--only", "c"]) == 2
+    assert "no set 'c'" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(["generate", "--manifest", str(manifest), "--seed", "1"])
+    assert "--manifest takes its sets from the file" in capsys.readouterr().err
 
 
 def test_simulate_json_and_trajectory(tmp_path, capsys):

@@ -36,9 +36,9 @@ def _broken(world):
 @pytest.fixture
 def viewer():
     server = viser.ViserServer(host="127.0.0.1", port=free_port(), verbose=False)
-    scenarios = {"test/test-000": ROOT / "scenarios/test/test-000.json", "street": parse_scenario(STREET)}
+    scenarios = {"test_v1/test-000": ROOT / "scenarios/test_v1/test-000.json", "street": parse_scenario(STREET)}
     policies = {"baseline": BaselinePolicy, "expert": ExpertPolicy, "broken": _broken}
-    v = Viewer(server, scenarios, policies, scenario="test/test-000", policy="baseline")
+    v = Viewer(server, scenarios, policies, scenario="test_v1/test-000", policy="baseline")
     yield v
     v.stop()
     server.stop()
@@ -156,9 +156,9 @@ def _view_args(monkeypatch, argv):
 
 
 def test_view_command_offers_scenarios_rules_and_shipped_models(monkeypatch):
-    seen = _view_args(monkeypatch, ["scenarios/test/test-003.json", "--policy", "models/il", "--max-agents", "50",
+    seen = _view_args(monkeypatch, ["scenarios/test_v1/test-003.json", "--policy", "models/il", "--max-agents", "50",
                                     "--port", "9999", "--paused"])
-    assert seen["scenario"] == "test/test-003" and "examples/rvo-circle" in seen["scenarios"]
+    assert seen["scenario"] == "test_v1/test-003" and "examples/rvo-circle" in seen["scenarios"]
     assert {"baseline", "expert", "il"} <= set(seen["policies"]) and seen["policy"] == "il"
     assert seen["overrides"] == {"max_agents": 50} and seen["port"] == 9999 and seen["play"] is False
 
@@ -176,7 +176,7 @@ def test_service_policies_answer_like_the_local_model(tmp_path, monkeypatch):
         client = ServiceClient(url, token="t0k")
         policies = service_policies(client)
         assert "service:il" in policies
-        spec = load(ROOT / "scenarios/test/test-003.json")
+        spec = load(ROOT / "scenarios/test_v1/test-003.json")
         world = World.for_scenario(spec)
         remote = policies["service:il"](world)
         local = LearnedPolicy(world, load_model(ROOT / "models/il")[0])
@@ -199,9 +199,9 @@ def test_browser_shows_the_scene_and_saves_a_screenshot(screenshot_dir):
     sync_api = pytest.importorskip("playwright.sync_api", reason="playwright is not installed")
     server = viser.ViserServer(host="127.0.0.1", port=free_port(), verbose=False)
     net, _ = load_model(ROOT / "models/il")
-    v = Viewer(server, {"test/test-016": ROOT / "scenarios/test/test-016.json"},
+    v = Viewer(server, {"test_v1/test-016": ROOT / "scenarios/test_v1/test-016.json"},
                {"baseline": BaselinePolicy, "il": lambda world: LearnedPolicy(world, net)},
-               scenario="test/test-016", policy="il")
+               scenario="test_v1/test-016", policy="il")
     try:
         v.step(180)
         with sync_api.sync_playwright() as p:

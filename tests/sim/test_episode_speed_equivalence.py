@@ -67,7 +67,7 @@ def test_spawn_kernel_equals_one_group_at_a_time(seed, n_env, n_groups, n_slots)
 
 
 def test_environment_depends_only_on_its_seed_on_a_test_scenario():
-    spec = load(ROOT / "scenarios" / "test" / "test-005.json")
+    spec = load(ROOT / "scenarios" / "test_v1" / "test-005.json")
     spec = spec.model_copy(update={"horizon": 150})
     world = World.for_scenario(spec)
     batch = rollout(world, spec, BaselinePolicy(world), seeds=[3, 1, 4, 5], config=EpisodeConfig(record=True))

@@ -203,7 +203,7 @@ def test_upload_without_the_token_says_so(page):
     assert "token=" not in page.url  # the URL parameter is not left in the address bar
 
 
-@pytest.mark.parametrize("name", ["test/test-000.json", "examples/rvo-circle.json"])
+@pytest.mark.parametrize("name", ["test_v1/test-000.json", "examples/rvo-circle.json"])
 def test_a_loaded_scenario_saves_byte_for_byte(page, name, tmp_path):
     source = ROOT / "scenarios" / name
     page.get_by_test_id("load-json").set_input_files(str(source))

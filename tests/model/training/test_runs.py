@@ -21,12 +21,22 @@ def folders(tmp_path):
 
 def test_the_test_set_is_never_a_validation_set(tmp_path, folders):
     train, _ = folders
-    assert is_test_set("scenarios/test") and not is_test_set("scenarios/rl_train")
-    for run, kind in ((imitation, ImitationRequest), (evolution, EvolutionRequest)):
-        with pytest.raises(RunError) as err:
-            run(kind(out=tmp_path / "out", scenarios=train, validation="scenarios/test"))
-        assert err.value.path == "scenarios/test"
-        assert err.value.reason == "the test set must stay unseen; validate on another set"
+    assert is_test_set("scenarios/test") and is_test_set("scenarios/test_v1") and is_test_set("scenarios/test_v1/")
+    assert is_test_set("scenarios/test_v1/test-000-roads.json")
+    assert not any(is_test_set(f"scenarios/{s}") for s in ("rl_train", "validation", "il_train_v1", "test_extra"))
+    for held in ("scenarios/test", "scenarios/test_v1"):
+        for run, kind in ((imitation, ImitationRequest), (evolution, EvolutionRequest)):
+            with pytest.raises(RunError) as err:
+                run(kind(out=tmp_path / "out", scenarios=train, validation=held))
+            assert err.value.path == held
+            assert err.value.reason == "the test set must stay unseen; validate on another set"
+
+
+def test_defaults_train_on_v2_sets_and_validate_on_validation():
+    assert (ImitationRequest(out="o").scenarios, ImitationRequest(out="o").validation) == (
+        "scenarios/il_train", "scenarios/validation")
+    assert (EvolutionRequest(out="o").scenarios, EvolutionRequest(out="o").validation) == (
+        "scenarios/rl_train", "scenarios/validation")
 
 
 def test_es_validates_apart_from_its_training_set(tmp_path, folders):

@@ -144,7 +144,7 @@ def test_same_seed_identical_across_processes():
 def test_scenario_i_depends_on_seed_family_and_index_only():
     assert generate("rings", 4, 3, "r")[1:] == generate("rings", 4, 2, "r", start=1)
     assert generate("rings", 4, 1, "r") != generate("rings", 5, 1, "r")
-    assert [s["name"] for s in generate("corridors", 4, 2, "c", start=7)] == ["c-corridors-007", "c-corridors-008"]
+    assert [s["name"] for s in generate("corridors", 4, 2, "c", start=7)] == ["c-007-corridors", "c-008-corridors"]
     with pytest.raises(ValueError, match="unknown family"):
         generate("castles", 1, 1, "x")
     with pytest.raises(ValueError, match="even"):

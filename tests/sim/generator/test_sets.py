@@ -29,7 +29,7 @@ def test_parts_without_a_family_are_dealt_round_robin():
 def test_a_family_index_runs_on_across_parts():
     spec = SetSpec(name="x", seed=3, parts=(Part(count=2, sizes=(12, 14)), Part(count=2, sizes=(20, 20))))
     out = build_set(spec, ["roads", "rings"])
-    assert [s["name"] for s in out] == ["x-roads-000", "x-rings-000", "x-roads-001", "x-rings-001"]
+    assert [s["name"] for s in out] == ["x-000-roads", "x-000-rings", "x-001-roads", "x-001-rings"]
     assert out[1::2] == generate("rings", 3, 1, "x", sizes=(12, 14)) + generate("rings", 3, 1, "x", sizes=(20, 20), start=1)
     assert all(s["width"] == 20 for s in out[2:])
 
@@ -62,7 +62,7 @@ def test_manifest_loads_and_refuses_what_it_does_not_know(tmp_path):
 def test_write_set_protects_files_and_prunes_stale_ones(tmp_path):
     scenarios = generate("roads", 1, 2, "w", sizes=(12, 12))
     assert write_set(tmp_path, scenarios) == 2
-    first = tmp_path / "w-roads-000.json"
+    first = tmp_path / "w-000-roads.json"
     assert first.read_text() == dumps(parse_scenario(scenarios[0]))
     first.write_text(first.read_text().replace('"horizon": 500', '"horizon": 400'))
     (tmp_path / "old.json").write_text("{}")
@@ -75,4 +75,4 @@ def test_write_set_protects_files_and_prunes_stale_ones(tmp_path):
         write_set(tmp_path, scenarios, prune=True)
     assert err.value.paths == [tmp_path / "old.json"]
     write_set(tmp_path, scenarios, prune=True, force=True)
-    assert sorted(p.name for p in tmp_path.glob("*.json")) == ["w-roads-000.json", "w-roads-001.json"]
+    assert sorted(p.name for p in tmp_path.glob("*.json")) == ["w-000-roads.json", "w-001-roads.json"]

@@ -20,7 +20,7 @@ from sim.generator.horizon import Ineligible, horizon_for, shortest_distances
 from sim.generator.layout import Layout
 from sim.maps import parse_scenario
 
-Family = Callable[[np.random.Generator, int, int], "Layout | None"]
+Family = Callable[[np.random.Generator, int, int], Layout | None]
 
 
 @dataclass(frozen=True, kw_only=True)

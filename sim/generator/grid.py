@@ -152,6 +152,48 @@ def straight_runs(free: np.ndarray) -> list[list[tuple[int, int]]]:
     return runs
 
 
+def edit_runs(rng: np.random.Generator, free: np.ndarray, locked: np.ndarray, removal_prob: float,
+              dead_end_prob: float, min_loops: int) -> np.ndarray:
+    """Fill some straight runs of road (merged buildings, T-junctions, corners) and cut others into dead ends.
+
+    Runs are visited in a random order; each is filled with ``removal_prob``, or with
+    ``dead_end_prob`` loses a random part at one end. Runs touching ``locked`` cells are kept.
+
+    Args:
+        rng: the only source of randomness.
+        free: free cells (not changed).
+        locked: cells no edit may touch (a bottleneck's one road).
+        removal_prob, dead_end_prob: chances per run.
+        min_loops: least independent cycles an edit must leave.
+    Returns:
+        the edited free cells.
+
+    Shapes:
+        free, locked: [h, w] bool -> [h, w] bool
+    """
+    runs = straight_runs(free)
+    for k in rng.permutation(len(runs)):
+        run = runs[k]
+        if any(locked[y, x] for x, y in run):
+            continue
+        u = rng.random()
+        if u < removal_prob:
+            cut = run
+        elif u < removal_prob + dead_end_prob and len(run) >= 2:
+            keep = int(rng.integers(1, len(run)))
+            cut = run[keep:] if rng.random() < 0.5 else run[:-keep]
+        else:
+            continue
+        trial = free.copy()
+        for x, y in cut:
+            trial[y, x] = False
+        # Only edits that keep one connected component are taken (no unreachable pockets),
+        # and enough loops: a tree of roads is one corridor in disguise, with no route choice.
+        if connected(trial) and loops(trial) >= min_loops:
+            free = trial
+    return free
+
+
 def merge_rectangles(filled: np.ndarray) -> list[list[int]]:
     """Cover filled cells by few disjoint rectangles: greedy row runs grown upwards.
 

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from sim.generator.grid import connected, degree, loops, make_layout, straight_runs
+from sim.generator.grid import connected, degree, edit_runs, loops, make_layout
 from sim.generator.layout import Layout
 
 # Building sides in cells (a cell is 2×2 blocks), per spacing drawn for the map.
@@ -46,23 +46,7 @@ def layout(rng: np.random.Generator, width: int, height: int) -> Layout | None:
         along_x = rng.random() < 0.5
         _districts(rng, free if along_x else free.T, locked if along_x else locked.T,
                    xroads if along_x else yroads)
-    for k in rng.permutation(len(runs := straight_runs(free))):
-        run = runs[k]
-        if any(locked[y, x] for x, y in run):
-            continue
-        u = rng.random()
-        if u < REMOVAL_PROB:
-            cut = run
-        elif u < REMOVAL_PROB + DEAD_END_PROB and len(run) >= 2:
-            keep = int(rng.integers(1, len(run)))
-            cut = run[keep:] if rng.random() < 0.5 else run[:-keep]
-        else:
-            continue
-        trial = free.copy()
-        for x, y in cut:
-            trial[y, x] = False
-        if connected(trial) and loops(trial) >= 1:
-            free = trial
+    free = edit_runs(rng, free, locked, REMOVAL_PROB, DEAD_END_PROB, min_loops=1)
     if not connected(free) or loops(free) < 1:
         return None
     return _with_sites(rng, free)

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from sim.blocks import BlockGrid, occupancy
-from sim.generator.grid import connected, hop_distances, loops, merge_rectangles, straight_runs
+from sim.generator.grid import connected, edit_runs, hop_distances, loops, merge_rectangles
 from sim.generator.groups_v1 import place_groups
 
 
@@ -237,26 +237,7 @@ def _road_map(rng: np.random.Generator, cw: int, ch: int,
     if rng.random() < config.plaza_prob:
         _open_plaza(rng, free, locked, xroads, yroads, config)
     corridor = {(int(x), int(y)) for y, x in zip(*np.nonzero(free & locked))}
-    segments = straight_runs(free)
-    for k in rng.permutation(len(segments)):
-        seg = segments[k]
-        if any(locked[y, x] for x, y in seg):
-            continue
-        u = rng.random()
-        if u < config.road_removal_prob:
-            cut = seg
-        elif u < config.road_removal_prob + config.dead_end_prob and len(seg) >= 2:
-            keep = int(rng.integers(1, len(seg)))
-            cut = seg[keep:] if rng.random() < 0.5 else seg[:-keep]
-        else:
-            continue
-        trial = free.copy()
-        for x, y in cut:
-            trial[y, x] = False
-        # Only edits that keep one connected component are taken (no unreachable pockets),
-        # and enough loops: a tree of roads is one corridor in disguise, with no route choice.
-        if connected(trial) and loops(trial) >= config.min_loops:
-            free = trial
+    free = edit_runs(rng, free, locked, config.road_removal_prob, config.dead_end_prob, config.min_loops)
     return (free, corridor) if connected(free) and loops(free) >= config.min_loops else None
 
 

@@ -196,6 +196,10 @@ def generate(family: str, seed: int, count: int, prefix: str, *, sizes: tuple[in
     lo, hi = sizes or (12, 32)
     if lo % 2 or hi % 2 or not 2 <= lo <= hi:
         raise ValueError(f"sizes must be even with 2 <= min <= max, got {lo}..{hi}")
+    if densities is not None and not 0 < densities[0] <= densities[1]:
+        raise ValueError(f"densities must be positive with min <= max, got {densities}")
+    if agents is not None and not 1 <= agents[0] <= agents[1]:
+        raise ValueError(f"agents must be at least 1 with min <= max, got {agents}")
     if family == V1:
         if densities is not None or agents is not None:
             raise ValueError(f"{V1} has a fixed crowd of 40: no densities or agents")

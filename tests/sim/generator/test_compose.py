@@ -149,3 +149,7 @@ def test_scenario_i_depends_on_seed_family_and_index_only():
         generate("castles", 1, 1, "x")
     with pytest.raises(ValueError, match="even"):
         generate("roads", 1, 1, "x", sizes=(13, 20))
+    with pytest.raises(ValueError, match="densities"):
+        generate("roads", 1, 1, "x", densities=(0.3, 0.1))
+    with pytest.raises(ValueError, match="agents"):
+        generate("roads", 1, 1, "x", agents=(0, 10))

@@ -28,16 +28,10 @@ import torch
 from model import GRNN, GRNNConfig
 from model.training.demos import DemoSet, collect
 from model.training.imitation import DaggerConfig, dataset_loss, fit, initial_state
+from model.training.scenarios import spread
 from sim import load
 
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def spread(paths: list[Path], count: int) -> list[Path]:
-    """``count`` scenario files taken evenly over the sorted folder (so every family shows up)."""
-    if count >= len(paths):
-        return paths
-    return [paths[round(i * (len(paths) - 1) / max(1, count - 1))] for i in range(count)]
 
 
 def demonstrations(paths: list[Path], horizon: int, every: int, seed: int) -> DemoSet:

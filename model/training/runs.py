@@ -31,6 +31,7 @@ import torch
 from model.grnn import GRNN
 from model.training.checkpoints import CHECKPOINT_DIR, LATEST
 from model.training.progress import Progress, Quiet
+from model.training.scenarios import spread
 from model.weights import WeightsError, load
 from sim.maps import MapError, Scenario
 from sim.maps import load as load_spec
@@ -80,7 +81,7 @@ class ImitationRequest(_Request):
     Attributes:
         out: the run directory.
         scenarios: training scenario folder (its name is recorded as the model's data set).
-        validation: held-out validation folder, of which the first ``validation_count`` are used.
+        validation: held-out validation folder, of which ``validation_count`` spread evenly over the sorted folder are used.
         resume: continue the run in ``out``.
     """
 
@@ -154,7 +155,7 @@ def training_sets(request: _Request, apart: bool) -> tuple[list[Scenario], list[
     if apart and Path(request.validation).resolve() == Path(request.scenarios).resolve():
         raise RunError(request.validation, "validation scenarios must be kept apart from the training set")
     train_set = _scenarios(request.scenarios)
-    validation = _scenarios(request.validation)[:request.validation_count]
+    validation = spread(_scenarios(request.validation), request.validation_count)
     if not train_set or not validation:
         raise RunError(None, "no training or validation scenarios found")
     return train_set, validation
@@ -197,11 +198,18 @@ def _result(out: Path, done: int, unit: str, last: dict | None, plot: str) -> Ru
     return RunResult(out, done, last, summary)
 
 
+def _left_out(r: dict) -> str:
+    """``nonfinite`` episodes by kind; histories written before the split only have the total."""
+    if "unscored" not in r:
+        return f"{r['nonfinite']} episodes with undefined or -inf R_∞"
+    return f"{r['unscored']} unscored (no eligible agent), {r['minus_inf']} with R_∞ = -inf"
+
+
 def _round_line(r: dict) -> str:
     return (f"round {r['round']:>3}  β {r['beta']:.3f}  data {r['dataset']} (+{r['new_samples']})  "
             f"loss {r['loss_before']:.4f} -> {r['loss_after']:.4f}  val loss {r['val_loss']:.4f}  "
             f"R_0 {r['R0']:.3f}  R_∞ {r['Rinf']:.3f}"
-            + (f" ({r['nonfinite']} episodes with undefined or -inf R_∞ left out)  " if r["nonfinite"] else "  ")
+            + (f" (left out of R: {_left_out(r)})  " if r["nonfinite"] else "  ")
             + f"[rollout {r['rollout_s']:.0f} s, fit {r['train_s']:.0f} s, validate {r['validate_s']:.0f} s]")
 
 

@@ -7,7 +7,9 @@ import json
 
 import pytest
 
-from model.training.runs import EvolutionRequest, ImitationRequest, RunError, evolution, imitation, is_test_set
+from model.training.runs import (EvolutionRequest, ImitationRequest, RunError, evolution, imitation, is_test_set,
+                                 training_sets)
+from model.training.scenarios import spread
 from tests.model.conftest import PLUS
 
 
@@ -65,3 +67,15 @@ def test_folders_without_scenarios_and_maps_without_groups_are_refused(tmp_path,
     (tmp_path / "val" / "plain.json").write_text(json.dumps(plain))
     with pytest.raises(RunError, match="a map without groups cannot be simulated"):
         imitation(ImitationRequest(out=tmp_path / "out", scenarios=train, validation=val))
+
+
+def test_validation_scenarios_spread_over_the_sorted_folder(tmp_path, folders):
+    train, _ = folders
+    val = tmp_path / "spread"
+    val.mkdir()
+    for i in range(10):
+        (val / f"v-{i:03d}.json").write_text(json.dumps(PLUS | {"name": f"v-{i:03d}"}))
+    _, picked = training_sets(ImitationRequest(out=tmp_path / "out", scenarios=train, validation=str(val),
+                                               validation_count=4), apart=False)
+    assert [s.name for s in picked] == ["v-000", "v-003", "v-006", "v-009"]
+    assert spread(range(3), 5) == [0, 1, 2]

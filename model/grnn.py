@@ -28,14 +28,16 @@ from torch import nn
 from sim.blocks import BlockGrid
 from sim.world import clamp_speed
 
-# K is not given by the paper (DESIGN §6 Gap). Measured: the net (concat) fitted for 600 Adam
-# steps (lr 1e-3) to the expert π* at 7,200 states sampled on 24 IL maps, scored on 3,000 states
-# of 10 unseen test maps (mean |π − π*|² / v_max², one seed): K=1 0.189, 2 0.131, 4 0.111,
-# 6 0.113, 8 0.132, 12 0.127 (v̄ itself: 1.52). The fit saturates at K = 4–6 (a block then sees
-# its own 2×2 cell and the neighbouring cells, which decides lane, corner or junction); deeper
-# recurrences trained no better in that budget. K = 6 keeps two hops of margin for rules that RL
-# may find beyond the expert's. The IL loop should confirm it on visited states.
-DEFAULT_K = 6
+# K is not given by the paper (DESIGN §6 Gap). Chosen on the validation set, never on the test
+# set: `bench/k_sweep.py` (result in docs/results/k_sweep.json) fits the net (concat) for 600 Adam
+# steps (lr 1e-3) to the expert π* at 46,483 states the expert visits on 24 `il_train` maps of all
+# seven families, and scores it on 28,379 states of 12 `validation` maps (mean |π − π*|² /
+# v_max², seed 0): K=1 0.270, 2 0.170, 4 0.158, 6 0.125, 8 0.123, 12 0.116. The v1 sweep (road
+# maps only, scored on test maps, so not a valid choice) had saturated at K = 4–6; the v2 maps'
+# larger structures (aisles, halls, rooms behind doors) keep gaining up to K = 12, the largest
+# tried. Weights are shared over the iterations, so K costs time (hidden states once per map),
+# not parameters. Models record their K; the shipped v1 models keep K = 6.
+DEFAULT_K = 12
 RFU_WIDTHS = (32, 32, 16)  # paper §V: FC32→ReLU→FC32→ReLU→FC16→ReLU→FC2
 SLOTS = 4  # neighbour slots E, N, W, S
 

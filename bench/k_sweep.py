@@ -9,7 +9,7 @@ states, the same minibatches and the same initial seed, so the differences come 
     .venv/bin/python bench/k_sweep.py --json docs/results/k_sweep.json
 
 Defaults: 24 training maps of ``scenarios/il_train``, 12 of ``scenarios/validation`` (both
-spread over their families), the first 300 steps of one expert episode each, every 10th step
+spread over their families and sizes, ``model.training.scenarios.spread``), the first 300 steps of one expert episode each, every 10th step
 recorded; 600 Adam steps at lr 1e-3 (the first DAgger round's rate), batches of 1024 states
 over 4 maps; K in 1, 2, 4, 6, 8, 12.
 """
@@ -32,6 +32,13 @@ from model.training.scenarios import spread
 from sim import load
 
 ROOT = Path(__file__).resolve().parents[1]
+
+
+def _picked(folder: Path, count: int) -> list[Path]:
+    """``count`` scenario files of ``folder``, spread over its families and sizes."""
+    files = sorted(folder.glob("*.json"))
+    by_name = {load(f).name: f for f in files}
+    return [by_name[s.name] for s in spread([load(f) for f in files], count)]
 
 
 def demonstrations(paths: list[Path], horizon: int, every: int, seed: int) -> DemoSet:
@@ -63,8 +70,8 @@ def main(argv=None) -> int:
         return 2
     torch.set_num_threads(1)
 
-    train_paths = spread(sorted((ROOT / args.train).glob("*.json")), args.train_maps)
-    val_paths = spread(sorted((ROOT / args.validation).glob("*.json")), args.validation_maps)
+    train_paths = _picked(ROOT / args.train, args.train_maps)
+    val_paths = _picked(ROOT / args.validation, args.validation_maps)
     start = time.perf_counter()
     train = demonstrations(train_paths, args.horizon, args.every, seed=0)
     val = demonstrations(val_paths, args.horizon, args.every, seed=1)

@@ -8,17 +8,34 @@ from sim.maps import Scenario
 from sim.world import World
 
 
-def spread(items: Sequence, count: int) -> list:
-    """``count`` items taken evenly over the sequence, first and last included (all if fewer).
+def spread(scenarios: Sequence[Scenario], count: int) -> list[Scenario]:
+    """``count`` scenarios spread over families and, within each family, over its sorted list.
 
-    Validation folders are sorted by name, and v2 names interleave families within size tiers
-    (``validation-000-aisles``, ``validation-000-corridors``, ...), so the first ``count`` would
-    all be small maps: an even spread sees every tier and family.
+    Families take turns (in name order), so their shares differ by at most one; within a family
+    the picks are even over its scenarios, first and last included. v2 sets list each family's
+    small maps first, so the first ``count`` files of a folder would all be small, and an even
+    stride over the whole folder aliases with the seven families. Scenarios without a family
+    form one group. The picks keep the order of ``scenarios``.
     """
-    items = list(items)
-    if count >= len(items):
-        return items
-    return [items[round(i * (len(items) - 1) / max(1, count - 1))] for i in range(count)]
+    scenarios = list(scenarios)
+    if count >= len(scenarios):
+        return scenarios
+    groups: dict[str, list[int]] = {}
+    for i, s in enumerate(scenarios):
+        groups.setdefault(s.family or "", []).append(i)
+    names = sorted(groups)
+    quota = dict.fromkeys(names, 0)
+    left = count
+    while left:
+        for name in names:
+            if left and quota[name] < len(groups[name]):
+                quota[name] += 1
+                left -= 1
+    picked = []
+    for name in names:
+        members, q = groups[name], quota[name]
+        picked += [members[round(j * (len(members) - 1) / max(1, q - 1))] for j in range(q)] if q > 1 else members[:q]
+    return [scenarios[i] for i in sorted(picked)]
 
 
 def with_horizon(scenario: Scenario, horizon: int | None) -> Scenario:

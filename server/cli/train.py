@@ -40,7 +40,7 @@ def _run_directory(p, validation_help: str) -> None:
     p.add_argument("--out", required=True, help="run directory: weights, checkpoint, history, plot")
     p.add_argument("--scenarios", help="training scenario folder")
     p.add_argument("--validation", help=validation_help)
-    p.add_argument("--validation-count", type=positive, help="N validation scenarios, spread evenly over the sorted folder")
+    p.add_argument("--validation-count", type=positive, help="N validation scenarios, spread over families and sizes")
 
 
 def _seed_and_threads(p) -> None:

@@ -81,7 +81,8 @@ class ImitationRequest(_Request):
     Attributes:
         out: the run directory.
         scenarios: training scenario folder (its name is recorded as the model's data set).
-        validation: held-out validation folder, of which ``validation_count`` are used, spread over families and sizes (``spread``).
+        validation: held-out validation folder, of which ``validation_count`` are used, spread over
+            families and sizes (``spread``).
         resume: continue the run in ``out``.
     """
 

@@ -29,14 +29,16 @@ from sim.blocks import BlockGrid
 from sim.world import clamp_speed
 
 # K is not given by the paper (DESIGN §6 Gap). Chosen on the validation set, never on the test
-# set: `bench/k_sweep.py` (result in docs/results/k_sweep.json) fits the net (concat) for 600 Adam
-# steps (lr 1e-3) to the expert π* at 46,483 states the expert visits on 24 `il_train` maps of all
-# seven families, and scores it on 28,379 states of 12 `validation` maps (mean |π − π*|² /
-# v_max², seed 0): K=1 0.270, 2 0.170, 4 0.158, 6 0.125, 8 0.123, 12 0.116. The v1 sweep (road
-# maps only, scored on test maps, so not a valid choice) had saturated at K = 4–6; the v2 maps'
-# larger structures (aisles, halls, rooms behind doors) keep gaining up to K = 12, the largest
-# tried. Weights are shared over the iterations, so K costs time (hidden states once per map),
-# not parameters. Models record their K; the shipped v1 models keep K = 6.
+# set: `bench/k_sweep.py --ks 1,2,4,6,8,12,16` (docs/results/k_sweep.json) fits the net (concat)
+# for 600 Adam steps (lr 1e-3) to the expert π* at 47,753 states the expert visits on 24 `il_train`
+# maps spread over the seven families and four sizes, and scores it on 31,490 states of 12
+# `validation` maps (mean |π − π*|² / v_max², seed 0): K=1 0.308, 2 0.186, 4 0.148, 6 0.150,
+# 8 0.145, 12 0.140, 16 0.138. One seed is noisy (K = 6 scored worse than 4, by 0.003); 16 is
+# within that of 12, so K = 12, the smaller (hidden states cost ∝ K, once per map and, in ES,
+# once per candidate). The v1 sweep (road maps only, and scored on test maps, so not a valid
+# choice) had saturated at K = 4–6; the v2 maps' larger structures (aisles, halls, rooms behind
+# doors) keep gaining. Weights are shared over the iterations, so K costs time, not parameters.
+# Models record their K; the shipped v1 models keep K = 6.
 DEFAULT_K = 12
 RFU_WIDTHS = (32, 32, 16)  # paper §V: FC32→ReLU→FC32→ReLU→FC16→ReLU→FC2
 SLOTS = 4  # neighbour slots E, N, W, S

@@ -11,7 +11,7 @@ states, the same minibatches and the same initial seed, so the differences come 
 Defaults: 24 training maps of ``scenarios/il_train``, 12 of ``scenarios/validation`` (both
 spread over their families and sizes, ``model.training.scenarios.spread``), the first 300 steps of one expert episode each, every 10th step
 recorded; 600 Adam steps at lr 1e-3 (the first DAgger round's rate), batches of 1024 states
-over 4 maps; K in 1, 2, 4, 6, 8, 12.
+over 4 maps; K in 1, 2, 4, 6, 8, 12, 16.
 """
 
 from __future__ import annotations
@@ -61,7 +61,7 @@ def main(argv=None) -> int:
     parser.add_argument("--horizon", type=int, default=300, help="steps of each expert episode")
     parser.add_argument("--every", type=int, default=10, help="record every n-th step")
     parser.add_argument("--steps", type=int, default=600, help="Adam steps per fit")
-    parser.add_argument("--ks", default="1,2,4,6,8,12")
+    parser.add_argument("--ks", default="1,2,4,6,8,12,16")
     parser.add_argument("--seeds", default="0", help="comma-separated seeds of the fit")
     parser.add_argument("--json", help="write the results here")
     args = parser.parse_args(argv)

@@ -184,6 +184,7 @@ class RLJobConfig(BaseModel):
     model_config = _IN
     iterations: int | None = Field(None, ge=1, le=1_000_000)
     population: int | None = Field(None, ge=2, le=1000, multiple_of=2, description="mirrored pairs: even")
+    scenarios_per_iteration: int | None = Field(None, ge=1, le=100, description="fitness averages over these")
     horizon: int | None = Field(None, ge=1, le=100_000)
     seed: int | None = Field(None, ge=0, le=2**31 - 1)
     validation_count: int | None = Field(None, ge=1, le=1000)

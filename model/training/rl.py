@@ -3,12 +3,21 @@
 No expert anywhere: the only signal is the congestion reward ``R_α`` (DESIGN §8) of rollouts.
 One iteration ``t``:
 
-1. pick a training scenario and a rollout seed from ``(seed, t)`` alone (no RNG state to save);
+1. pick ``scenarios_per_iteration`` training scenarios and their rollout seeds from ``(seed, t)``
+   alone (no RNG state to save), stratified over families and the curriculum's size buckets
+   (:mod:`model.training.rl_jobs`);
 2. ``ask`` the ES core for ``B`` mirrored candidates ``θ + σ ε_k``;
-3. simulate all ``B`` candidates as one batched rollout of that scenario, every environment with
-   the *same* rollout seed (common random numbers: spawn jitter and order are identical, so the
+3. per scenario, simulate all ``B`` candidates as one batched rollout, every environment with
+   that scenario's seed (common random numbers: spawn jitter and order are identical, so the
    fitness differences come from the candidates alone);
-4. fitness_k = ``R_α`` of environment k; ``tell`` the core, which shapes and steps.
+4. fitness_k = mean over the scenarios of the centred rank of candidate k's ``R_α``
+   (:func:`~model.training.rl_jobs.combine`; a scenario no candidate scores is skipped and
+   reported); ``tell`` the core, which shapes and steps.
+
+Schedules (:func:`es_schedule`): unless given, α rises linearly to its cap 30 by half the run
+and η drops from 2e-4 to 2e-5 at 4/5 of it, so a run of any length sees both. Validation every
+``validate_every`` iterations scores θ and :mod:`model.training.selection` keeps the best that
+does no harm against the baseline; that θ is what the directory ships.
 
 Warm start (no expert knowledge, DESIGN §9): :func:`~model.training.warm_start.pass_through_fit`
 fits the RFU to return ``v̄`` unchanged, so iteration 0 behaves as the baseline ``π^b``. Starting from IL weights is a
@@ -23,7 +32,12 @@ A run directory holds::
     OUT/checkpoint/latest.json, round-NNNN.pt   ES state, config, history (atomic, checksummed)
     OUT/history.json                              config, reference scores, one report per iteration
     OUT/rl_convergence.png                        R_0 / R_∞ per iteration (paper Fig. RLConv)
-    OUT/model.safetensors, model.json             the current θ as a model (:func:`model.weights.save`)
+    OUT/model.safetensors, model.json             the selected θ (best validation, do-no-harm) as a model
+    OUT/best/model.safetensors, model.json        the same selected θ, kept under its own name
+                                                  (the last θ lives in the checkpoint, for resume)
+
+The expert is never built on this path: the reference scores are the baseline's (an expert line
+on the plot is opt-in, ``train(references=("baseline", "expert"))``, for road maps only).
 """
 
 from __future__ import annotations
@@ -46,7 +60,10 @@ from model.policy import LearnedPolicy
 from model.training.checkpoints import CHECKPOINT_DIR, read_checkpoint, write_checkpoint
 from model.training.es import ESConfig, ESState, ask, from_state_dict, init_state, lr_at, state_dict, tell
 from model.training.plots import plot_evolution
+from model.training.rl_jobs import WORST, Job, Stage, buckets, check_curriculum, combine, default_curriculum
+from model.training.rl_jobs import job_for as _job_for
 from model.training.scenarios import Worlds, with_horizon
+from model.training.selection import select
 from model.training.warm_start import pass_through_fit
 from model.weights import ModelMeta, save
 from sim.episode import EpisodeConfig, rollout
@@ -55,9 +72,22 @@ from sim.maps import Scenario
 from sim.metrics import soft_min, validation_scores
 from sim.world import World
 
-# A candidate whose episode has no finite reward (no eligible agent, or an agent left where SD
-# is infinite) ranks below every finite one; ranks are all the utilities see.
-WORST = -1e9
+# Checkpoints carry this; those of the one-scenario-per-iteration algorithm (no format) are refused.
+CHECKPOINT_FORMAT = 2
+ALPHA_MAX = 30.0
+
+
+def es_schedule(iterations: int, population: int = 20) -> ESConfig:
+    """The ES settings a run of ``iterations`` defaults to.
+
+    ``population = 20`` (10 mirrored pairs: the batched simulator makes the second ten nearly
+    free and they halve the variance of the step); α rises by ``30 / (iterations / 2)`` every
+    iteration to its cap 30 at half the run (the paper's "increase α" toward the soft-min, its
+    0.01 step scaled so a run of any length gets there and then trains at the cap); η drops to
+    the paper's 2e-5 at 4/5 of the run (the paper's drop at 5000 of an unstated total).
+    """
+    return ESConfig(population=population, alpha_step=ALPHA_MAX / max(1, iterations // 2), alpha_every=1,
+                    alpha_max=ALPHA_MAX, lr_switch=(4 * iterations) // 5)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -65,12 +95,12 @@ class RLConfig:
     """Settings of an ES run; saved with its checkpoints and weights.
 
     Attributes:
-        iterations: ES iterations (the paper does not say how many; η switches at 5,000).
-        es: the ES core's settings. Our defaults differ from ``ESConfig``'s in two recorded
-            ways: ``population = 20`` (10 mirrored pairs; the batched simulator makes the
-            second ten nearly free, and they halve the variance of the step) and the α
-            curriculum ``α_t = 0.01 t`` capped at 30 (the paper's step 0.01, taken every
-            iteration, so the reward reaches the soft-min within a run of a few thousand).
+        iterations: ES iterations (the paper does not say how many).
+        es: the ES core's settings; None: :func:`es_schedule` of ``iterations`` (resolved here,
+            so the saved config holds the numbers and a resumed, lengthened run keeps them).
+        scenarios_per_iteration: training scenarios each candidate is scored on per iteration.
+        curriculum: stages over map size and crowd (:class:`~model.training.rl_jobs.Stage`);
+            None: :func:`~model.training.rl_jobs.default_curriculum` of ``iterations``.
         horizon: steps per rollout; None keeps each scenario's own (500).
         validate_every: iterations between scores of θ on the validation scenarios.
         validation_runs: seeds per validation scenario (seeds ``validation_seed + k``).
@@ -82,7 +112,9 @@ class RLConfig:
     """
 
     iterations: int = 3000
-    es: ESConfig = ESConfig(population=20, alpha_step=0.01, alpha_every=1, alpha_max=30.0)
+    es: ESConfig | None = None
+    scenarios_per_iteration: int = 4
+    curriculum: tuple[Stage, ...] | None = None
     horizon: int | None = None
     validate_every: int = 50
     validation_runs: int = 2
@@ -95,12 +127,17 @@ class RLConfig:
     def __post_init__(self) -> None:
         for f in fields(self):
             value = getattr(self, f.name)
-            if f.name in ("es", "init") or (f.name == "horizon" and value is None):
+            if f.name in ("es", "init", "curriculum") or (f.name == "horizon" and value is None):
                 continue
             if not isinstance(value, int) or isinstance(value, bool) or (value < 1 and f.name not in ("seed", "warm_steps")):
                 raise ValueError(f"{f.name} must be a positive integer, got {value!r}")
         if self.init not in ("pass-through", "random", "il"):
             raise ValueError(f"init must be 'pass-through', 'random' or 'il', got {self.init!r}")
+        if self.es is None:
+            object.__setattr__(self, "es", es_schedule(self.iterations))
+        stages = default_curriculum(self.iterations) if self.curriculum is None else tuple(self.curriculum)
+        check_curriculum(stages)
+        object.__setattr__(self, "curriculum", stages)
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -109,24 +146,14 @@ class RLConfig:
     def from_dict(cls, d: dict) -> RLConfig:
         es = dict(d["es"])
         es["betas"] = tuple(es["betas"])
-        return cls(**{**d, "es": ESConfig(**es)})
+        stages = tuple(Stage(**s) for s in d["curriculum"])
+        return cls(**{**d, "es": ESConfig(**es), "curriculum": stages})
 
 
-@dataclass(frozen=True)
-class Job:
-    """What one iteration simulates: scenario ``scenario`` of the training set, ``seed`` for every
-    environment, rewards at ``alpha``."""
-
-    iteration: int
-    scenario: int
-    seed: int
-    alpha: float
-
-
-def job_for(config: RLConfig, iteration: int, n_scenarios: int, alpha: float) -> Job:
-    """The iteration's scenario and rollout seed, a pure function of ``(config.seed, iteration)``."""
-    rng = np.random.default_rng([config.seed, iteration, 0x5EED])
-    return Job(iteration, int(rng.integers(n_scenarios)), int(rng.integers(2**31 - 1)), alpha)
+def job_for(config: RLConfig, iteration: int, scenarios: Sequence[Scenario], alpha: float) -> Job:
+    """The iteration's scenarios and rollout seeds, a pure function of ``(config, iteration, scenarios)``."""
+    return _job_for(config.seed, iteration, [s.family or "" for s in scenarios],
+                    buckets(scenarios, config.curriculum), config.curriculum, config.scenarios_per_iteration, alpha)
 
 
 def reward(agent_f: np.ndarray, alpha: float) -> float:
@@ -139,7 +166,8 @@ class Evaluator(Protocol):
     """Simulates one iteration: the fitness of every candidate of ``ask(state, config.es)``."""
 
     def __call__(self, state: ESState, job: Job) -> tuple[torch.Tensor, dict]:
-        """Returns ``(fitness [B] float64, stats)``; ``stats`` has means of R_0 / R_∞ over B."""
+        """Returns ``(rewards [S, B] float64, stats)``: ``R_α`` of candidate k on the job's scenario j
+        (:func:`population_fitness`); ``stats`` has means of R_0 / R_∞ over all S × B episodes."""
         ...
 
     def tell(self, state: ESState, fitness: torch.Tensor) -> None:
@@ -163,6 +191,21 @@ def population_fitness(net: GRNN, world: World, scenario: Scenario, candidates: 
     return fitness, result.metrics
 
 
+def job_rewards(net: GRNN, worlds: Worlds, scenarios: Sequence[Scenario], candidates: torch.Tensor,
+                job: Job) -> tuple[torch.Tensor, list]:
+    """:func:`population_fitness` of ``candidates [P, n]`` on each of the job's scenarios, each with its seed.
+
+    Returns:
+        ``(rewards [S, P] float64, metrics)``, metrics of all S × P episodes, scenario-major.
+    """
+    rows, metrics = [], []
+    for index, seed in zip(job.scenarios, job.seeds):
+        fitness, m = population_fitness(net, worlds[index], scenarios[index], candidates, seed, job.alpha)
+        rows.append(fitness)
+        metrics += m
+    return torch.stack(rows), metrics
+
+
 class InProcessEvaluator:
     """The default backend: the whole population as one batched simulation in this process."""
 
@@ -173,9 +216,8 @@ class InProcessEvaluator:
 
     def __call__(self, state: ESState, job: Job) -> tuple[torch.Tensor, dict]:
         _, candidates = ask(state, self.config.es)
-        fitness, metrics = population_fitness(self.net, self.worlds[job.scenario], self.scenarios[job.scenario],
-                                              candidates, job.seed, job.alpha)
-        return fitness, validation_scores(metrics)
+        rewards, metrics = job_rewards(self.net, self.worlds, self.scenarios, candidates, job)
+        return rewards, validation_scores(metrics)
 
     def tell(self, state: ESState, fitness: torch.Tensor) -> None:
         pass
@@ -189,6 +231,8 @@ class RLState:
     history: list[dict] = field(default_factory=list)
     reference: dict = field(default_factory=dict)
     validation: list[dict] = field(default_factory=list)
+    best: dict | None = None  # selection.select's verdict over ``validation``
+    best_theta: torch.Tensor | None = None  # θ of ``best["iteration"]``, ``[P]``
 
 
 @dataclass
@@ -201,18 +245,25 @@ class Hooks:
 
 def validate(net: GRNN, theta: torch.Tensor | None, scenarios: Sequence[Scenario], worlds: Worlds,
              config: RLConfig, policy: str = "learned") -> dict:
-    """R_0 / R_∞ (means and stds over scenarios × runs, finite episodes) of θ, or a reference."""
+    """R_0 / R_∞ (means and stds over scenarios × runs, finite episodes) of θ, or a reference.
+
+    ``per_scenario`` holds ``{"name", "R0", "Rinf"}`` per scenario (finite means over its seeds,
+    NaN where none is finite), what the do-no-harm check compares.
+    """
     seeds = [config.validation_seed + k for k in range(config.validation_runs)]
     models = {}
     if policy == "learned":  # only then: a new GRNN draws its initial weights from torch's global RNG
         models["learned"] = probe = GRNN(net.config)
         fill_parameters(probe, theta)
     _, factory = policy_factory(policy, models.get)
-    metrics = []
+    metrics, per_scenario = [], []
     for i, scenario in enumerate(scenarios):
         world = worlds[i]
-        metrics += rollout(world, with_horizon(scenario, config.horizon), factory(world), seeds).metrics
-    return validation_scores(metrics)
+        episodes = rollout(world, with_horizon(scenario, config.horizon), factory(world), seeds).metrics
+        metrics += episodes
+        scores = validation_scores(episodes)
+        per_scenario.append({"name": scenario.name, "R0": scores["R0"], "Rinf": scores["Rinf"]})
+    return {**validation_scores(metrics), "per_scenario": per_scenario}
 
 
 def initial_state(net: GRNN, train_scenarios: Sequence[Scenario], config: RLConfig) -> RLState:
@@ -222,28 +273,58 @@ def initial_state(net: GRNN, train_scenarios: Sequence[Scenario], config: RLConf
     return RLState(es=init_state(parameter_vector(net), config.es, seed=config.seed))
 
 
-def run_iteration(state: RLState, evaluator: Evaluator, n_scenarios: int, config: RLConfig) -> dict:
-    """One ES iteration on one training scenario; advances ``state.es``. Returns its report."""
+def _finite_mean(x: torch.Tensor) -> float:
+    finite = x[x > WORST / 2]
+    return float(finite.mean()) if len(finite) else float("nan")
+
+
+def run_iteration(state: RLState, evaluator: Evaluator, train_scenarios: Sequence[Scenario], config: RLConfig) -> dict:
+    """One ES iteration on the job's training scenarios; advances ``state.es``. Returns its report.
+
+    The report's ``reward_mean`` is the mean over scored scenarios of the candidates' mean finite
+    ``R_α``; ``reward_max`` the best candidate's mean over them; ``skipped`` names the
+    scenarios no candidate scored (left out of the fitness, never silently).
+    """
     es = state.es
-    job = job_for(config, es.iteration, n_scenarios, es.alpha)
+    job = job_for(config, es.iteration, train_scenarios, es.alpha)
     start = time.perf_counter()
-    fitness, stats = evaluator(es, job)
+    rewards, stats = evaluator(es, job)
+    fitness, skipped = combine(rewards)
     eps, _ = ask(es, config.es)
     state.es = tell(es, config.es, eps, fitness)
     evaluator.tell(es, fitness)
-    finite = fitness[fitness > WORST / 2]
-    report = {"iteration": es.iteration, "scenario": job.scenario, "seed": job.seed, "alpha": es.alpha,
-              "lr": lr_at(config.es, es.iteration), "reward_mean": float(finite.mean()) if len(finite) else float("nan"),
-              "reward_max": float(finite.max()) if len(finite) else float("nan"),
-              "nonfinite": int(len(fitness) - len(finite)), "R0_train": stats["R0"], "Rinf_train": stats["Rinf"],
+    scored = [j for j in range(len(job.scenarios)) if j not in skipped]
+    per_candidate = [_finite_mean(rewards[scored, k]) for k in range(rewards.shape[1])] if scored else []
+    finite_means = [r for r in per_candidate if math.isfinite(r)]
+    report = {"iteration": es.iteration, "scenarios": [train_scenarios[i].name for i in job.scenarios],
+              "seeds": list(job.seeds), "alpha": es.alpha, "lr": lr_at(config.es, es.iteration),
+              "reward_mean": float(np.mean([_finite_mean(rewards[j]) for j in scored])) if scored else float("nan"),
+              "reward_max": max(finite_means) if finite_means else float("nan"),
+              "reward_per_scenario": [_finite_mean(rewards[j]) for j in range(len(job.scenarios))],
+              "skipped": [train_scenarios[job.scenarios[j]].name for j in skipped],
+              "nonfinite": int((rewards <= WORST / 2).sum()), "R0_train": stats["R0"], "Rinf_train": stats["Rinf"],
               "collisions": int(stats["collisions"]), "wall_s": time.perf_counter() - start}
+    if skipped:
+        report["note"] = (f"{len(skipped)} of {len(job.scenarios)} scenarios skipped: no candidate has a finite "
+                          "reward there (no eligible agent, or R = -inf)")
     state.history.append(report)
     return report
 
 
+def _validate_and_select(state: RLState, net: GRNN, validation: Sequence[Scenario], worlds: Worlds,
+                         config: RLConfig) -> None:
+    """Score θ_t, append it to ``state.validation`` and update the selected best (and its θ)."""
+    t = state.es.iteration
+    state.validation.append({"iteration": t, **validate(net, state.es.theta, validation, worlds, config)})
+    baseline = state.reference.get("baseline", {}).get("per_scenario")
+    state.best = select(state.validation, baseline)
+    if state.best is not None and state.best["iteration"] == t:
+        state.best_theta = state.es.theta.clone()
+
+
 def train(net: GRNN, train_scenarios: Sequence[Scenario], validation: Sequence[Scenario], config: RLConfig,
           state: RLState | None = None, evaluator: Evaluator | None = None, hooks: Hooks = Hooks(),
-          reference: bool = True) -> RLState:
+          reference: bool = True, references: Sequence[str] = ("baseline",)) -> RLState:
     """Run iterations ``state.es.iteration .. config.iterations − 1`` (fresh when ``state`` is None).
 
     Args:
@@ -251,7 +332,10 @@ def train(net: GRNN, train_scenarios: Sequence[Scenario], validation: Sequence[S
         validation: held-out scenarios θ is scored on every ``validate_every`` iterations (and at
             the end); kept apart from both the training and the test set.
         evaluator: the backend; default :class:`InProcessEvaluator`.
-        reference: score the baseline (and, for the plot only, the expert) on ``validation`` once.
+        reference: score ``references`` on ``validation`` once (the baseline's scores are what
+            do-no-harm compares with).
+        references: the reference policies; the expert is opt-in (its line on the plot only;
+            RL itself never uses it, and it applies to road maps only).
     """
     if not train_scenarios or not validation:
         raise ValueError("ES needs at least one training and one validation scenario")
@@ -262,18 +346,17 @@ def train(net: GRNN, train_scenarios: Sequence[Scenario], validation: Sequence[S
     evaluator = evaluator or InProcessEvaluator(net, train_scenarios, config)
     val_worlds = Worlds(validation)
     if reference and not state.reference:
-        phase(state.es.iteration, "reference scores (baseline, expert)")
-        state.reference = {p: validate(net, None, validation, val_worlds, config, p) for p in ("baseline", "expert")}
+        phase(state.es.iteration, f"reference scores ({', '.join(references)})")
+        state.reference = {p: validate(net, None, validation, val_worlds, config, p) for p in references}
     while state.es.iteration < config.iterations:
         t = state.es.iteration
         if t % config.validate_every == 0 and not any(v["iteration"] == t for v in state.validation):
             phase(t, "validate")
-            state.validation.append({"iteration": t, **validate(net, state.es.theta, validation, val_worlds, config)})
-        report = run_iteration(state, evaluator, len(train_scenarios), config)
+            _validate_and_select(state, net, validation, val_worlds, config)
+        report = run_iteration(state, evaluator, train_scenarios, config)
         if state.es.iteration == config.iterations:
             phase(state.es.iteration, "validate")
-            state.validation.append({"iteration": state.es.iteration,
-                                     **validate(net, state.es.theta, validation, val_worlds, config)})
+            _validate_and_select(state, net, validation, val_worlds, config)
         for hook in hooks.on_iteration:
             hook(state, report)
     return state
@@ -282,17 +365,36 @@ def train(net: GRNN, train_scenarios: Sequence[Scenario], validation: Sequence[S
 # --- persistence -----------------------------------------------------------------------------
 
 def save_checkpoint(directory: str | os.PathLike, state: RLState, config: RLConfig, architecture: GRNNConfig) -> Path:
-    payload = {"es": state_dict(state.es), "config": json.dumps(config.to_dict()),
+    payload = {"format": CHECKPOINT_FORMAT, "es": state_dict(state.es), "config": json.dumps(config.to_dict()),
                "architecture": architecture.to_dict(), "history": json.dumps(state.history),
-               "reference": json.dumps(state.reference), "validation": json.dumps(state.validation)}
+               "reference": json.dumps(state.reference), "validation": json.dumps(state.validation),
+               "best": json.dumps(state.best)}
+    if state.best_theta is not None:
+        payload["best_theta"] = state.best_theta
     return write_checkpoint(directory, state.es.iteration, payload)
 
 
+class CheckpointFormatError(ValueError):
+    """A checkpoint written by another version of the ES loop, which this one cannot continue."""
+
+
 def load_checkpoint(directory: str | os.PathLike) -> tuple[RLState, RLConfig, GRNNConfig]:
-    """The state to continue from, its config and architecture (checksum verified)."""
+    """The state to continue from, its config and architecture (checksum verified).
+
+    Raises:
+        CheckpointFormatError: the checkpoint predates multi-scenario fitness (one scenario per
+            iteration, no curriculum, no selection); continuing it would silently change the
+            algorithm halfway, so it is refused (its ``model.safetensors`` still loads).
+    """
     payload = read_checkpoint(directory)
+    if payload.get("format") != CHECKPOINT_FORMAT:
+        raise CheckpointFormatError(
+            f"{directory}: checkpoint of format {payload.get('format', 1)}, this ES loop continues format "
+            f"{CHECKPOINT_FORMAT} only (one scenario per iteration before, several now); its weights still "
+            "load, start a new run (e.g. --init with that run directory) instead of --resume")
     state = RLState(es=from_state_dict(payload["es"]), history=json.loads(payload["history"]),
-                    reference=json.loads(payload["reference"]), validation=json.loads(payload["validation"]))
+                    reference=json.loads(payload["reference"]), validation=json.loads(payload["validation"]),
+                    best=json.loads(payload["best"]), best_theta=payload.get("best_theta"))
     return state, RLConfig.from_dict(json.loads(payload["config"])), GRNNConfig(**payload["architecture"])
 
 
@@ -308,15 +410,23 @@ def output_hooks(out: str | os.PathLike, config: RLConfig, net: GRNN, dataset: s
             return
         save_checkpoint(out / CHECKPOINT_DIR, state, config, net.config)
         record = {"config": config.to_dict(), "dataset": dataset, "reference": state.reference,
-                  "validation": state.validation, "iterations": state.history}
+                  "validation": state.validation, "best": state.best, "iterations": state.history}
         atomic_write(out / "history.json", (json.dumps(record, allow_nan=True) + "\n").encode())
         plot_evolution(state.validation, state.history, state.reference, out / "rl_convergence.png")
+        # Ship the selected θ; before any validation has selected one, the current θ.
+        chosen = state.best_theta if state.best_theta is not None else state.es.theta
         model = GRNN(net.config)
-        fill_parameters(model, state.es.theta)
-        last = state.validation[-1] if state.validation else {}
-        metrics = {k: last[k] for k in ("R0", "Rinf", "R0_std", "Rinf_std") if k in last}
-        save(out, model, ModelMeta(radius=radius, v_max=v_max, dataset=dataset, method=method, iterations=t,
-                                   rounds=t, metrics={**metrics, "validated_at": last.get("iteration", 0)},
-                                   config=config.to_dict()))
+        fill_parameters(model, chosen)
+        at = state.best["iteration"] if state.best else None
+        scores = next((v for v in state.validation if v["iteration"] == at), {})
+        metrics = {k: scores[k] for k in ("R0", "Rinf", "R0_std", "Rinf_std") if k in scores}
+        meta = ModelMeta(radius=radius, v_max=v_max, dataset=dataset, method=method, iterations=t, rounds=t,
+                         # why this θ was selected is in history.json ("best"); the sidecar keeps numbers
+                         metrics={**metrics, "validated_at": scores.get("iteration", 0),
+                                  "passes_do_no_harm": float(bool(state.best and state.best["passes_do_no_harm"]))},
+                         config=config.to_dict())
+        (out / "best").mkdir(parents=True, exist_ok=True)
+        save(out / "best", model, meta)
+        save(out, model, meta)
 
     return [files]

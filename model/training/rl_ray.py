@@ -2,8 +2,9 @@
 
 Salimans et al. 2017's scheme: every actor holds a replica of the ES state (θ, t, α, seed) and
 regenerates the perturbations from ``(seed, t)`` itself, so per iteration only the job (scenario
-index, rollout seed, α) goes out and ``B`` fitness values come back; each actor then applies the
-same ``tell`` to its replica. θ travels once, when the actors start or the driver resumes.
+indices, their rollout seeds, α) goes out and ``S × B`` rewards come back; the driver combines
+them into ``B`` fitness values (:func:`~model.training.rl_jobs.combine`) and each actor applies
+the same ``tell`` to its replica. θ travels once, when the actors start or the driver resumes.
 
 Optional: ``pip install 'traffic-rules[ray]'``. The in-process batched simulator stays the
 default because on one 2-core machine it is faster (no process start, one batch of B).
@@ -18,7 +19,8 @@ import torch
 
 from model.grnn import GRNN, GRNNConfig
 from model.training.es import ESState, ask, from_state_dict, state_dict, tell
-from model.training.rl import Job, RLConfig, population_fitness
+from model.training.rl import RLConfig, job_rewards
+from model.training.rl_jobs import Job
 from model.training.scenarios import Worlds, with_horizon
 from sim.maps import Scenario, parse_scenario
 from sim.metrics import validation_scores
@@ -39,14 +41,13 @@ class _Worker:
         self.state = from_state_dict(es)
         return self.state.iteration
 
-    def evaluate(self, job: tuple, indices: list[int]) -> tuple[torch.Tensor, list]:
-        job = Job(*job)
+    def evaluate(self, job: Job, indices: list[int]) -> tuple[torch.Tensor, list]:
+        """Rewards ``[S, len(indices)]`` of this actor's candidates on the job's scenarios, and their metrics."""
         if self.state is None or self.state.iteration != job.iteration:
             raise RuntimeError(f"replica at iteration {None if self.state is None else self.state.iteration}, "
                                f"job for {job.iteration}")
         _, candidates = ask(self.state, self.config.es)
-        return population_fitness(self.net, self.worlds[job.scenario], self.scenarios[job.scenario],
-                                  candidates[indices], job.seed, job.alpha)
+        return job_rewards(self.net, self.worlds, self.scenarios, candidates[indices], job)
 
     def tell(self, fitness: torch.Tensor) -> int:
         eps, _ = ask(self.state, self.config.es)
@@ -87,11 +88,10 @@ class RayEvaluator:
         if self._synced != state.iteration:  # first call, or the driver resumed from a checkpoint
             ray.get([a.load.remote(state_dict(state)) for a in self.actors])
             self._synced = state.iteration
-        job_t = (job.iteration, job.scenario, job.seed, job.alpha)
-        parts = ray.get([a.evaluate.remote(job_t, share) for a, share in zip(self.actors, self.shares)])
-        fitness = torch.cat([f for f, _ in parts])
+        parts = ray.get([a.evaluate.remote(job, share) for a, share in zip(self.actors, self.shares)])
+        rewards = torch.cat([f for f, _ in parts], dim=1)
         metrics = [m for _, ms in parts for m in ms]
-        return fitness, validation_scores(metrics)
+        return rewards, validation_scores(metrics)
 
     def tell(self, state: ESState, fitness: torch.Tensor) -> None:
         iterations = self._ray.get([a.tell.remote(fitness) for a in self.actors])

@@ -102,12 +102,16 @@ class EvolutionRequest(_Request):
     Attributes:
         init: ``"pass-through"``, ``"random"`` or a model directory to start from.
         backend: ``"inprocess"`` or ``"ray"`` (``workers`` actors).
+        validation_count: validation scenarios, spread over families and sizes; the checkpoint
+            that ships is selected on them (do-no-harm per scenario), hence more than IL's.
+        scenarios_per_iteration: training scenarios each candidate's fitness averages over.
     """
 
     scenarios: str = "scenarios/rl_train"
     validation: str = "scenarios/validation"
-    validation_count: int = 4
+    validation_count: int = 14
     population: int | None = None
+    scenarios_per_iteration: int | None = None
     init: str = "pass-through"
     backend: str = "inprocess"
     workers: int = 2
@@ -264,16 +268,17 @@ def imitation(request: ImitationRequest, progress: Progress | None = None) -> Ru
 
 def _fresh_evolution(request: EvolutionRequest):
     """Config and starting net of a new ES run."""
-    from model.training.rl import RLConfig
+    from model.training.rl import RLConfig, es_schedule
 
-    es = RLConfig().es
+    es = es_schedule(request.iterations or RLConfig().iterations)
     if request.population is not None:
         es = replace(es, population=request.population)
     if request.lr is not None:
         es = replace(es, lr=request.lr, lr_after=min(request.lr, es.lr_after))
     init = request.init if request.init in ("pass-through", "random") else "il"
     config = RLConfig(es=es, init=init, **{k: v for k, v in {
-        "iterations": request.iterations, "seed": request.seed, "horizon": request.horizon}.items() if v is not None})
+        "iterations": request.iterations, "seed": request.seed, "horizon": request.horizon,
+        "scenarios_per_iteration": request.scenarios_per_iteration}.items() if v is not None})
     if init == "il":
         try:
             return config, load(request.init)[0]
@@ -292,7 +297,7 @@ def evolution(request: EvolutionRequest, progress: Progress | None = None) -> Ru
             names a directory without loadable weights.
         Interrupted: Ctrl-C; ``out`` holds the last checkpoint.
     """
-    from model.training.rl import Hooks, load_checkpoint, output_hooks, train
+    from model.training.rl import CheckpointFormatError, Hooks, load_checkpoint, output_hooks, train
 
     progress = progress or Quiet()
     torch.set_num_threads(request.threads)
@@ -301,11 +306,16 @@ def evolution(request: EvolutionRequest, progress: Progress | None = None) -> Ru
     state = None
     checkpoint = _checkpoint(out, request.resume)
     if checkpoint is not None:
-        state, config, architecture = load_checkpoint(checkpoint)
+        try:
+            state, config, architecture = load_checkpoint(checkpoint)
+        except CheckpointFormatError as err:
+            raise RunError(checkpoint, str(err).partition(": ")[2]) from None
         given = {k: v for k, v in {"seed": request.seed, "horizon": request.horizon,
-                                   "population": request.population, "lr": request.lr}.items() if v is not None}
+                                   "population": request.population, "lr": request.lr,
+                                   "scenarios_per_iteration": request.scenarios_per_iteration}.items() if v is not None}
         _unchanged(checkpoint, given, {"seed": config.seed, "horizon": config.horizon,
-                                       "population": config.es.population, "lr": config.es.lr})
+                                       "population": config.es.population, "lr": config.es.lr,
+                                       "scenarios_per_iteration": config.scenarios_per_iteration})
         if request.iterations is not None:
             config = replace(config, iterations=request.iterations)
         net = GRNN(architecture)

@@ -3,7 +3,7 @@
 Each builds a request of :mod:`model.training.runs` from its flags and runs it in this process
 with :func:`server.worker.run`, which the service's job worker runs too: one set of rules for
 starting and resuming a run, one progress bar, one set of messages. Flags left out are left to
-the request's defaults (the scenario folders, ``--validation-count`` 6 for IL and 4 for RL, one
+the request's defaults (the scenario folders, ``--validation-count`` 6 for IL and 14 for RL, one
 thread, ``--init pass-through``, the in-process backend).
 """
 
@@ -66,6 +66,9 @@ def add_parsers(sub) -> None:
     p.add_argument("--iterations", type=positive, help="ES iterations (default 3000; may be raised on --resume)")
     p.add_argument("--resume", action="store_true", help="continue the run in --out from its checkpoint")
     p.add_argument("--population", type=positive, help="perturbations per iteration, even (default 20)")
+    p.add_argument("--scenarios-per-iteration", type=positive,
+                   help="training scenarios a candidate's fitness averages over, drawn across families and the "
+                        "size curriculum's buckets (default 4)")
     p.add_argument("--lr", type=float, help="ES step size η before iteration 5000 (default: the paper's 2e-4)")
     p.add_argument("--init",
                    help="'pass-through' (RFU fitted to return v̄, default), 'random', or a model directory "

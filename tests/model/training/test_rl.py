@@ -8,13 +8,22 @@ import torch
 
 from model.grnn import GRNN, GRNNConfig, parameter_vector
 from model.training.es import ESConfig
+from model.training.checkpoints import read_checkpoint, write_checkpoint
 from model.training.rl import (
-    WORST, InProcessEvaluator, RLConfig, job_for, load_checkpoint, output_hooks, population_fitness, reward,
-    run_iteration, train, initial_state, Hooks,
+    WORST, CheckpointFormatError, InProcessEvaluator, RLConfig, load_checkpoint, output_hooks, population_fitness,
+    reward, run_iteration, train, initial_state, Hooks,
 )
+from model.weights import load
+from sim.maps import parse_scenario
+from tests.model.conftest import PLUS
 
 TINY = RLConfig(iterations=3, es=ESConfig(population=4, alpha_step=0.5, alpha_every=1), horizon=80,
-                validate_every=2, validation_runs=1, checkpoint_every=1, warm_steps=0, seed=7)
+                scenarios_per_iteration=2, validate_every=2, validation_runs=1, checkpoint_every=1, warm_steps=0, seed=7)
+
+
+# A second tiny scenario of another family, so that jobs mix scenarios.
+RING = parse_scenario({**PLUS, "name": "plus-b", "family": "rings", "max_agents": 6,
+                       "groups": [PLUS["groups"][1], PLUS["groups"][2]]})
 
 
 def _net(seed=0):
@@ -29,12 +38,6 @@ def test_reward_is_the_mean_at_alpha_zero_and_tends_to_the_min():
     assert f.min() < reward(f, 5.0) < f.mean()
     assert reward(np.array([]), 0.0) == WORST  # no eligible agent ranks last, never NaN
     assert reward(np.array([0.5, -np.inf]), 1.0) == WORST
-
-
-def test_job_is_a_pure_function_of_seed_and_iteration():
-    a, b = job_for(TINY, 5, 10, 0.3), job_for(TINY, 5, 10, 0.3)
-    assert a == b and 0 <= a.scenario < 10
-    assert job_for(TINY, 6, 10, 0.3) != a
 
 
 def test_population_fitness_does_not_depend_on_how_the_population_is_split(plus_spec, plus_world):
@@ -53,15 +56,30 @@ def test_iteration_steps_theta_and_advances_the_schedules(plus_spec):
     net = _net()
     state = initial_state(net, [plus_spec], TINY)
     theta0 = state.es.theta.clone()
-    report = run_iteration(state, InProcessEvaluator(net, [plus_spec], TINY), 1, TINY)
+    report = run_iteration(state, InProcessEvaluator(net, [plus_spec], TINY), [plus_spec], TINY)
     assert state.es.iteration == 1 and state.es.alpha == 0.5
     assert report["nonfinite"] == 0 and 0 <= report["reward_mean"] <= 1 and report["collisions"] == 0
+    assert len(report["scenarios"]) == TINY.scenarios_per_iteration and report["skipped"] == []
+    assert not torch.equal(state.es.theta, theta0)
+
+
+def test_iteration_reports_a_scenario_no_candidate_scores(plus_spec):
+    """A scenario without an eligible agent (horizon 1) is skipped with a note, the other still steps θ."""
+    config = RLConfig(iterations=2, es=ESConfig(population=4), scenarios_per_iteration=2, horizon=None,
+                      validation_runs=1, warm_steps=0, seed=1)
+    dead = parse_scenario({**PLUS, "name": "dead", "family": "rings", "horizon": 1})
+    net = _net()
+    state = initial_state(net, [plus_spec, dead], config)
+    theta0 = state.es.theta.clone()
+    report = run_iteration(state, InProcessEvaluator(net, [plus_spec, dead], config), [plus_spec, dead], config)
+    assert sorted(report["scenarios"]) == ["dead", "plus"] and report["skipped"] == ["dead"]
+    assert "1 of 2 scenarios skipped" in report["note"] and report["nonfinite"] == 4
     assert not torch.equal(state.es.theta, theta0)
 
 
 def test_checkpoint_resume_continues_bit_identically(tmp_path, plus_spec):
     """A run killed after iteration 2 and resumed ends where an uninterrupted run ends."""
-    whole = train(_net(), [plus_spec], [plus_spec], TINY, reference=False)
+    whole = train(_net(), [plus_spec, RING], [plus_spec], TINY, reference=False)
 
     class Kill(Exception):
         pass
@@ -72,36 +90,73 @@ def test_checkpoint_resume_continues_bit_identically(tmp_path, plus_spec):
 
     net = _net()
     with pytest.raises(Kill):
-        train(net, [plus_spec], [plus_spec], TINY, reference=False,
+        train(net, [plus_spec, RING], [plus_spec], TINY, reference=False,
               hooks=Hooks(on_iteration=[*output_hooks(tmp_path, TINY, net, "plus", 0.3, 0.2), die_at_two]))
     state, config, architecture = load_checkpoint(tmp_path / "checkpoint")
     assert state.es.iteration == 2 and config == TINY and architecture == net.config
-    resumed = train(GRNN(architecture), [plus_spec], [plus_spec], config, state=state, reference=False)
+    resumed = train(GRNN(architecture), [plus_spec, RING], [plus_spec], config, state=state, reference=False,
+                    hooks=Hooks(on_iteration=output_hooks(tmp_path, TINY, net, "plus", 0.3, 0.2)))
     assert torch.equal(resumed.es.theta, whole.es.theta)
+    assert resumed.best == whole.best and torch.equal(resumed.best_theta, whole.best_theta)
+    assert [h["scenarios"] for h in resumed.history] == [h["scenarios"] for h in whole.history]
     assert [h["reward_mean"] for h in resumed.history] == [h["reward_mean"] for h in whole.history]
     assert [v["iteration"] for v in resumed.validation] == [0, 2, 3]
     saved = json.loads((tmp_path / "model.json").read_text())
     assert saved["training"]["method"] == "rl-es" and (tmp_path / "rl_convergence.png").stat().st_size > 1000
+    # The directory ships the selected θ (best validation), in best/ too; the checkpoint keeps the last.
+    history = json.loads((tmp_path / "history.json").read_text())
+    assert history["best"] == whole.best and "no baseline" in whole.best["reason"]
+    shipped = parameter_vector(load(tmp_path)[0])
+    assert torch.equal(shipped, parameter_vector(load(tmp_path / "best")[0]))
+    assert torch.equal(shipped, whole.best_theta.to(shipped.dtype))
+    assert saved["metrics"]["validated_at"] == whole.best["iteration"]
+
+
+def test_a_checkpoint_of_the_one_scenario_loop_is_refused(tmp_path, plus_spec):
+    train(_net(), [plus_spec], [plus_spec], RLConfig(**{**TINY.__dict__, "iterations": 1}), reference=False,
+          hooks=Hooks(on_iteration=output_hooks(tmp_path, TINY, _net(), "plus", 0.3, 0.2)))
+    payload = read_checkpoint(tmp_path / "checkpoint")
+    del payload["format"], payload["best"]
+    write_checkpoint(tmp_path / "checkpoint", 1, payload)
+    with pytest.raises(CheckpointFormatError, match="format 1.*start a new run"):
+        load_checkpoint(tmp_path / "checkpoint")
+    load(tmp_path)  # its weights still load
+
+
+@pytest.mark.parametrize("init", ["pass-through", "random"])
+def test_rl_never_builds_the_expert(monkeypatch, tmp_path, plus_spec, init):
+    import sim.rules
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("RL built the expert")
+
+    monkeypatch.setattr(sim.rules.ExpertPolicy, "__init__", refuse)
+    monkeypatch.setattr(sim.rules.ExpertPolicy, "__call__", refuse, raising=False)
+    config = RLConfig(**{**TINY.__dict__, "iterations": 2, "init": init, "warm_steps": 3})
+    net = _net()
+    state = train(net, [plus_spec, RING], [plus_spec], config,
+                  hooks=Hooks(on_iteration=output_hooks(tmp_path, config, net, "plus", 0.3, 0.2)))
+    assert set(state.reference) == {"baseline"} and state.best["passes_do_no_harm"] in (True, False)
+    assert "do no harm" in state.best["reason"] or "no validation passes" in state.best["reason"]
 
 
 def test_ray_backend_gives_the_in_process_update():
     ray = pytest.importorskip("ray")
     from model.training.rl_ray import RayEvaluator
-    from tests.model.conftest import PLUS
-    from sim.maps import parse_scenario
-
     spec = parse_scenario(PLUS)
     config = RLConfig(iterations=2, es=ESConfig(population=4, alpha_step=0.5, alpha_every=1), horizon=60,
-                      validate_every=10, validation_runs=1, warm_steps=0, seed=3)
-    local = train(_net(), [spec], [spec], config, reference=False)
+                      scenarios_per_iteration=2, validate_every=10, validation_runs=1, warm_steps=0, seed=3)
+    local = train(_net(), [spec, RING], [spec], config, reference=False)
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, configure_logging=False,
              object_store_memory=80 * 1024 * 1024)
     try:
         net = _net()
-        evaluator = RayEvaluator(net, [spec], config, workers=2)
-        remote = train(net, [spec], [spec], config, evaluator=evaluator, reference=False)
+        evaluator = RayEvaluator(net, [spec, RING], config, workers=2)
+        remote = train(net, [spec, RING], [spec], config, evaluator=evaluator, reference=False)
         evaluator.close()
     finally:
         ray.shutdown()
     assert torch.equal(remote.es.theta, local.es.theta)
     assert [h["reward_mean"] for h in remote.history] == [h["reward_mean"] for h in local.history]
+    assert [h["reward_per_scenario"] for h in remote.history] == [h["reward_per_scenario"] for h in local.history]
+    assert all(sorted(h["scenarios"]) == ["plus", "plus-b"] for h in local.history)

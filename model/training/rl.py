@@ -27,7 +27,7 @@ Backends evaluate step 3: :class:`InProcessEvaluator` (default) or, in :mod:`mod
 actors that each hold a replica of the ES state, regenerate their share of the perturbations
 from ``(seed, t, k)`` and receive only the fitness vector to apply the same ``tell``.
 
-A run directory holds::
+A run directory (written by the hooks of :mod:`model.training.rl_files`) holds::
 
     OUT/checkpoint/latest.json, round-NNNN.pt   ES state, config, history (atomic, checksummed)
     OUT/history.json                              config, reference scores, one report per iteration
@@ -42,38 +42,29 @@ on the plot is opt-in, ``train(references=("baseline", "expert"))``, for road ma
 
 from __future__ import annotations
 
-import json
 import math
-import os
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field, fields
-from pathlib import Path
 from typing import Protocol
 
 import numpy as np
 import torch
 
-from model.grnn import GRNN, GRNNConfig, fill_parameters, parameter_vector
+from model.grnn import GRNN, fill_parameters, parameter_vector
 from model.policies import policy_factory
 from model.policy import LearnedPolicy
-from model.training.checkpoints import CHECKPOINT_DIR, read_checkpoint, write_checkpoint
-from model.training.es import ESConfig, ESState, ask, from_state_dict, init_state, lr_at, state_dict, tell
-from model.training.plots import plot_evolution
+from model.training.es import ESConfig, ESState, ask, init_state, lr_at, tell
 from model.training.rl_jobs import WORST, Job, Stage, buckets, check_curriculum, combine, default_curriculum
 from model.training.rl_jobs import job_for as _job_for
 from model.training.scenarios import Worlds, with_horizon
 from model.training.selection import select
 from model.training.warm_start import pass_through_fit
-from model.weights import ModelMeta, save
 from sim.episode import EpisodeConfig, rollout
-from sim.files import atomic_write
 from sim.maps import Scenario
 from sim.metrics import soft_min, validation_scores
 from sim.world import World
 
-# Checkpoints carry this; those of the one-scenario-per-iteration algorithm (no format) are refused.
-CHECKPOINT_FORMAT = 2
 ALPHA_MAX = 30.0
 
 
@@ -360,73 +351,3 @@ def train(net: GRNN, train_scenarios: Sequence[Scenario], validation: Sequence[S
         for hook in hooks.on_iteration:
             hook(state, report)
     return state
-
-
-# --- persistence -----------------------------------------------------------------------------
-
-def save_checkpoint(directory: str | os.PathLike, state: RLState, config: RLConfig, architecture: GRNNConfig) -> Path:
-    payload = {"format": CHECKPOINT_FORMAT, "es": state_dict(state.es), "config": json.dumps(config.to_dict()),
-               "architecture": architecture.to_dict(), "history": json.dumps(state.history),
-               "reference": json.dumps(state.reference), "validation": json.dumps(state.validation),
-               "best": json.dumps(state.best)}
-    if state.best_theta is not None:
-        payload["best_theta"] = state.best_theta
-    return write_checkpoint(directory, state.es.iteration, payload)
-
-
-class CheckpointFormatError(ValueError):
-    """A checkpoint written by another version of the ES loop, which this one cannot continue."""
-
-
-def load_checkpoint(directory: str | os.PathLike) -> tuple[RLState, RLConfig, GRNNConfig]:
-    """The state to continue from, its config and architecture (checksum verified).
-
-    Raises:
-        CheckpointFormatError: the checkpoint predates multi-scenario fitness (one scenario per
-            iteration, no curriculum, no selection); continuing it would silently change the
-            algorithm halfway, so it is refused (its ``model.safetensors`` still loads).
-    """
-    payload = read_checkpoint(directory)
-    if payload.get("format") != CHECKPOINT_FORMAT:
-        raise CheckpointFormatError(
-            f"{directory}: checkpoint of format {payload.get('format', 1)}, this ES loop continues format "
-            f"{CHECKPOINT_FORMAT} only (one scenario per iteration before, several now); its weights still "
-            "load, start a new run (e.g. --init with that run directory) instead of --resume")
-    state = RLState(es=from_state_dict(payload["es"]), history=json.loads(payload["history"]),
-                    reference=json.loads(payload["reference"]), validation=json.loads(payload["validation"]),
-                    best=json.loads(payload["best"]), best_theta=payload.get("best_theta"))
-    return state, RLConfig.from_dict(json.loads(payload["config"])), GRNNConfig(**payload["architecture"])
-
-
-def output_hooks(out: str | os.PathLike, config: RLConfig, net: GRNN, dataset: str, radius: float,
-                 v_max: float) -> list[Callable[[RLState, dict], None]]:
-    """``on_iteration`` hooks that keep ``out`` (see the module docstring)."""
-    out = Path(out)
-    method = "rl-es-from-il" if config.init == "il" else "rl-es"
-
-    def files(state: RLState, report: dict) -> None:
-        t = state.es.iteration
-        if t % config.checkpoint_every and t != config.iterations:
-            return
-        save_checkpoint(out / CHECKPOINT_DIR, state, config, net.config)
-        record = {"config": config.to_dict(), "dataset": dataset, "reference": state.reference,
-                  "validation": state.validation, "best": state.best, "iterations": state.history}
-        atomic_write(out / "history.json", (json.dumps(record, allow_nan=True) + "\n").encode())
-        plot_evolution(state.validation, state.history, state.reference, out / "rl_convergence.png")
-        # Ship the selected θ; before any validation has selected one, the current θ.
-        chosen = state.best_theta if state.best_theta is not None else state.es.theta
-        model = GRNN(net.config)
-        fill_parameters(model, chosen)
-        at = state.best["iteration"] if state.best else None
-        scores = next((v for v in state.validation if v["iteration"] == at), {})
-        metrics = {k: scores[k] for k in ("R0", "Rinf", "R0_std", "Rinf_std") if k in scores}
-        meta = ModelMeta(radius=radius, v_max=v_max, dataset=dataset, method=method, iterations=t, rounds=t,
-                         # why this θ was selected is in history.json ("best"); the sidecar keeps numbers
-                         metrics={**metrics, "validated_at": scores.get("iteration", 0),
-                                  "passes_do_no_harm": float(bool(state.best and state.best["passes_do_no_harm"]))},
-                         config=config.to_dict())
-        (out / "best").mkdir(parents=True, exist_ok=True)
-        save(out / "best", model, meta)
-        save(out, model, meta)
-
-    return [files]

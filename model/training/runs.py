@@ -297,7 +297,8 @@ def evolution(request: EvolutionRequest, progress: Progress | None = None) -> Ru
             names a directory without loadable weights.
         Interrupted: Ctrl-C; ``out`` holds the last checkpoint.
     """
-    from model.training.rl import CheckpointFormatError, Hooks, load_checkpoint, output_hooks, train
+    from model.training.rl import Hooks, train
+    from model.training.rl_files import CheckpointFormatError, load_checkpoint, output_hooks
 
     progress = progress or Quiet()
     torch.set_num_threads(request.threads)

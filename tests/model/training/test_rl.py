@@ -10,9 +10,9 @@ from model.grnn import GRNN, GRNNConfig, parameter_vector
 from model.training.es import ESConfig
 from model.training.checkpoints import read_checkpoint, write_checkpoint
 from model.training.rl import (
-    WORST, CheckpointFormatError, InProcessEvaluator, RLConfig, load_checkpoint, output_hooks, population_fitness,
-    reward, run_iteration, train, initial_state, Hooks,
+    WORST, InProcessEvaluator, RLConfig, population_fitness, reward, run_iteration, train, initial_state, Hooks,
 )
+from model.training.rl_files import CheckpointFormatError, load_checkpoint, output_hooks
 from model.weights import load
 from sim.maps import parse_scenario
 from tests.model.conftest import PLUS

@@ -79,3 +79,13 @@ def test_validation_scenarios_spread_over_the_sorted_folder(tmp_path, folders):
                                                validation_count=4), apart=False)
     assert [s.name for s in picked] == ["v-000", "v-003", "v-006", "v-009"]
     assert spread(range(3), 5) == [0, 1, 2]
+
+
+def test_a_checkpoint_of_the_one_scenario_es_loop_is_refused_on_resume(tmp_path, folders):
+    from model.training.checkpoints import write_checkpoint
+
+    train, val = folders
+    write_checkpoint(tmp_path / "out" / "checkpoint", 10, {"es": {}, "config": "{}"})  # no "format": the old loop
+    with pytest.raises(RunError, match="checkpoint of format 1.*start a new run") as err:
+        evolution(EvolutionRequest(out=tmp_path / "out", scenarios=train, validation=val, resume=True))
+    assert err.value.path == tmp_path / "out" / "checkpoint"

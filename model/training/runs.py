@@ -342,6 +342,8 @@ def evolution(request: EvolutionRequest, progress: Progress | None = None) -> Ru
             shown["val"] = f"val R_0 {v['R0']:.3f} R_∞ {v['Rinf']:.3f}"
             line = (f"it {v['iteration']:>5}  validation R_0 {v['R0']:.3f}  R_∞ {v['Rinf']:.3f}  "
                     f"stuck {v['stuck']:.1f}  collisions {v['collisions']}")
+        if "note" in r:  # scenarios left out of this iteration's fitness are shown, never silent
+            line = (line + "\n" if line else "") + f"it {r['iteration']:>5}  {r['note']}: {', '.join(r['skipped'])}"
         progress.advance(line)
         progress.status(f"reward {r['reward_mean']:.3f} (max {r['reward_max']:.3f})  {shown['val']}  "
                         f"α {r['alpha']:.2f}  η {r['lr']:.0e}")
@@ -353,5 +355,10 @@ def evolution(request: EvolutionRequest, progress: Progress | None = None) -> Ru
                    lambda: f"interrupted; {out} holds the last checkpoint (every {config.checkpoint_every} "
                            "iterations), continue with --resume",
                    cleanup=getattr(evaluator, "close", None))
-    return _result(out, state.es.iteration, "iterations", state.validation[-1] if state.validation else None,
-                   "rl_convergence.png")
+    result = _result(out, state.es.iteration, "iterations", state.validation[-1] if state.validation else None,
+                     "rl_convergence.png")
+    if result.summary is None or state.best is None:
+        return result
+    best = state.best
+    return replace(result, summary=f"{result.summary}; model.safetensors is iteration {best['iteration']} "
+                                   f"(R_∞ {best['Rinf']:.3f}: {best['reason']})")

@@ -112,12 +112,24 @@ class VelocitiesIn(BaseModel):
     agents: list[AgentIn]
 
 
+AgentStatus = Literal["ok", "at_goal", "off_map", "in_obstacle", "unreachable"]
+
+
 class VelocitiesOut(BaseModel):
-    velocities: list[Vec2] = Field(description="one velocity per agent, in request order")
+    velocities: list[Vec2] = Field(description="one velocity per agent, in request order, in blocks per step "
+                                               "(|v| ≤ the map's v_max); [0, 0] for every status but 'ok'")
+    status: list[AgentStatus] = Field(description=(
+        "one per agent, in request order. 'ok': the rule answered; 'at_goal': the position is in the goal's "
+        "block (an episode's arrival rule), so stop; 'off_map': the position is outside the W × H map "
+        "rectangle (blocks); 'in_obstacle': the position is not in free configuration space (inside an "
+        "obstacle inflated by the agent radius, or closer than the radius to the wall); 'unreachable': the "
+        "goal is outside the map or not free, or no collision-free path leads there (SD = inf). Agents with a "
+        "tentative velocity get only 'ok', 'off_map' or 'in_obstacle'"))
     rule: Literal["learned", "baseline"]
 
     model_config = ConfigDict(json_schema_extra={"examples": [
-        {"velocities": [[0.0, 0.2], [0.19, 0.03]], "rule": "learned"}]})
+        {"velocities": [[0.0, 0.2], [0.19, 0.03], [0.0, 0.0]], "status": ["ok", "ok", "at_goal"],
+         "rule": "learned"}]})
 
 
 # Simulations -----------------------------------------------------------------------------------

@@ -2,6 +2,7 @@
 
 import json
 
+import numpy as np
 from fastapi import APIRouter, Depends, Request, Response, WebSocket, WebSocketDisconnect
 from fastapi.concurrency import run_in_threadpool
 from pydantic import ValidationError
@@ -9,6 +10,8 @@ from pydantic import ValidationError
 from server.deps import Services, agent_arrays, get_services
 from server.errors import ServiceError, format_loc
 from server.schemas import ErrorOut, VelocitiesIn, VelocitiesOut
+import server.services.agents as agents
+from server.services.maps import LoadedMap
 from server.settings import Settings, get_settings
 
 router = APIRouter(prefix="/maps", tags=["velocities"])
@@ -17,7 +20,8 @@ router = APIRouter(prefix="/maps", tags=["velocities"])
 @router.post("/{map_id}/velocities", response_model=VelocitiesOut,
              responses={404: {"model": ErrorOut}, 413: {"model": ErrorOut}})
 def velocities(map_id: str, body: VelocitiesIn, request: Request) -> Response:
-    """Velocities in request order: ``goal`` agents get SP + rule, ``tentative_velocity`` agents the rule only.
+    """Velocities and statuses in request order: ``goal`` agents get SP + rule, ``tentative_velocity``
+    agents the rule only; an agent whose status is not ``ok`` gets ``[0, 0]``.
 
     The hot route of the service, kept lean: no sub-dependencies (with ``dependency_overrides``
     set, FastAPI re-analyses each one per request, and runs each sync one in the threadpool),
@@ -26,8 +30,11 @@ def velocities(map_id: str, body: VelocitiesIn, request: Request) -> Response:
     services = get_services(request)
     batch = agent_arrays(body, services.maps.settings)
     m = services.maps.loaded(map_id)
-    v = services.maps.velocities(m, *batch)
-    return Response(json.dumps({"velocities": v.tolist(), "rule": m.rule}), media_type="application/json")
+    return Response(json.dumps(_answer(m, *services.maps.query(m, *batch))), media_type="application/json")
+
+
+def _answer(m: LoadedMap, v: np.ndarray, status: np.ndarray) -> dict:
+    return {"velocities": v.tolist(), "status": agents.names(status), "rule": m.rule}
 
 
 def _errors(err: ValidationError) -> list[dict]:
@@ -37,7 +44,7 @@ def _errors(err: ValidationError) -> list[dict]:
 @router.websocket("/{map_id}/stream")
 async def stream(websocket: WebSocket, map_id: str, services: Services = Depends(get_services),
                  settings: Settings = Depends(get_settings)) -> None:
-    """Each message ``{"agents": [...]}`` is answered, in order, with ``{"velocities", "rule"}``.
+    """Each message ``{"agents": [...]}`` is answered, in order, with ``{"velocities", "status", "rule"}``.
 
     A bad message is answered with ``{"error": status, "detail": ...}`` and the stream goes on;
     an unknown map closes it with code 4404.
@@ -62,5 +69,5 @@ async def stream(websocket: WebSocket, map_id: str, services: Services = Depends
         except ServiceError as err:
             await websocket.send_json({"error": err.status, **err.body()})
             continue
-        v = await run_in_threadpool(services.maps.velocities, m, *arrays)
-        await websocket.send_json({"velocities": v.tolist(), "rule": m.rule})
+        answer = await run_in_threadpool(services.maps.query, m, *arrays)
+        await websocket.send_json(_answer(m, *answer))

@@ -22,6 +22,7 @@ import torch
 
 from model import LearnedPolicy
 from server.errors import Invalid, NotFound
+import server.services.agents as agents
 from server.services.models import ModelRegistry
 from server.settings import Settings
 from server.store import Store, now
@@ -168,33 +169,54 @@ class MapService:
         v = self._rule(m, positions, v_bar, block)
         return m, centres.numpy(), v.numpy()
 
-    def velocities(self, m: LoadedMap, positions: np.ndarray, goals: np.ndarray, tentative: np.ndarray,
-                   has_goal: np.ndarray) -> np.ndarray:
-        """Velocities of a batch of agents, all at once.
+    def query(self, m: LoadedMap, positions: np.ndarray, goals: np.ndarray, tentative: np.ndarray,
+              has_goal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Velocities and statuses of a batch of agents, all at once (``server.services.agents``).
+
+        Only ``ok`` agents reach SP and the rule; every other agent gets ``[0, 0]``, and only the
+        goals of agents that may move are registered.
 
         Args:
             positions: [N, 2]; goals, tentative: [N, 2] (rows of the other form are ignored);
             has_goal: [N] bool, True where the agent gave a goal (v̄ = SP(x, g)), else its v̄.
 
         Returns:
-            [N, 2] float64.
+            (velocities [N, 2] float64, status codes [N] int64, indices into ``agents.STATUSES``).
         """
-        pos = torch.from_numpy(positions)
-        mask = torch.from_numpy(has_goal)
-        v_bar = clamp_speed(torch.from_numpy(tentative), m.world.v_max)
+        status = agents.position_status(m.world, positions, goals, has_goal)
+        out = np.zeros((len(positions), 2), dtype=np.float64)
         with m.lock:
-            if mask.any():
-                # Agents share a few goals: register (and look up) each distinct goal once, not per agent.
-                # Rows as complex numbers: a 1-D unique, same lexicographic order as axis=0 at a
-                # fifth of its cost (coordinates are finite: validation refuses NaN and inf).
-                rows = np.ascontiguousarray(goals[has_goal]).view(np.complex128).reshape(-1)
-                unique, inverse = np.unique(rows, return_inverse=True)
-                wanted = unique.view(np.float64).reshape(-1, 2)
-                if len(m.world.goals) + len(wanted) > self.settings.max_goals_per_map:
-                    # Per-goal distance tables grow with every new goal; start over rather than grow unbounded.
-                    m.world = World.build(m.spec, m.world.radius, m.world.v_max)
-                    if m.policy is not None:  # same grid: the stored hidden states still hold
-                        m.policy = LearnedPolicy(m.world, m.policy.net, hidden=m.policy.hidden)
-                ids = m.world.add_goals(wanted)[torch.from_numpy(inverse.reshape(-1))]
-                v_bar[mask] = m.world.graph.sp(pos[mask], ids, m.world.v_max)
-            return self._rule(m, pos, v_bar).numpy()
+            ask = np.flatnonzero((status == agents.OK) & has_goal)
+            if len(ask):
+                v_bar = self._sp(m, positions[ask], goals[ask])
+                # SP is zero exactly where SD is 0 or inf (sim.paths); SD = 0 would be at_goal.
+                stuck = ~v_bar.any(-1).numpy()
+                status[ask[stuck]] = agents.UNREACHABLE
+            moving = np.flatnonzero(status == agents.OK)
+            if len(moving):
+                v_all = clamp_speed(torch.from_numpy(tentative[moving]), m.world.v_max)
+                if len(ask):
+                    v_all[np.isin(moving, ask)] = v_bar[~stuck]
+                out[moving] = self._rule(m, torch.from_numpy(positions[moving]), v_all).numpy()
+        return out, status
+
+    def velocities(self, m: LoadedMap, positions: np.ndarray, goals: np.ndarray, tentative: np.ndarray,
+                   has_goal: np.ndarray) -> np.ndarray:
+        """The velocities of :meth:`query` alone. Shapes: as there -> [N, 2] float64."""
+        return self.query(m, positions, goals, tentative, has_goal)[0]
+
+    def _sp(self, m: LoadedMap, positions: np.ndarray, goals: np.ndarray) -> torch.Tensor:
+        """``SP(x, g)`` per agent, registering each distinct goal once. Shapes: [n, 2], [n, 2] -> [n, 2]."""
+        # Agents share a few goals: register (and look up) each distinct goal once, not per agent.
+        # Rows as complex numbers: a 1-D unique, same lexicographic order as axis=0 at a
+        # fifth of its cost (coordinates are finite: validation refuses NaN and inf).
+        rows = np.ascontiguousarray(goals).view(np.complex128).reshape(-1)
+        unique, inverse = np.unique(rows, return_inverse=True)
+        wanted = unique.view(np.float64).reshape(-1, 2)
+        if len(m.world.goals) + len(wanted) > self.settings.max_goals_per_map:
+            # Per-goal distance tables grow with every new goal; start over rather than grow unbounded.
+            m.world = World.build(m.spec, m.world.radius, m.world.v_max)
+            if m.policy is not None:  # same grid: the stored hidden states still hold
+                m.policy = LearnedPolicy(m.world, m.policy.net, hidden=m.policy.hidden)
+        ids = m.world.add_goals(wanted)[torch.from_numpy(inverse.reshape(-1))]
+        return m.world.graph.sp(torch.from_numpy(positions), ids, m.world.v_max)

@@ -11,6 +11,7 @@ response says which rule answered (``"rule": "baseline"``).
 
 from __future__ import annotations
 
+import math
 import secrets
 import threading
 import time
@@ -81,6 +82,8 @@ class MapService:
         net = self.models.net(model_id) if model_id else None
         if isinstance(spec, Scenario):
             radius, v_max = spec.agent.radius, spec.agent.v_max
+            if model_id:
+                self._check_agent(spec, model_id)
         elif model_id:
             agent = self.models.get(model_id)["meta"]["agent"]
             radius, v_max = agent["radius"], agent["v_max"]
@@ -100,6 +103,20 @@ class MapService:
         self.store.insert("maps", row)
         self._remember(LoadedMap(map_id, spec, world, policy, model_id))
         return row
+
+    def _check_agent(self, spec: Scenario, model_id: str) -> None:
+        """422 unless the scenario's agents are those the model was trained for.
+
+        A rule learned for one radius and speed answers nonsense for others (its inputs are
+        velocities and offsets in blocks), so a mismatch is refused rather than served.
+        """
+        agent = self.models.get(model_id)["meta"]["agent"]
+        errors = [(f"agent.{key}", f"the scenario's {key} {getattr(spec.agent, key):g} differs from model "
+                                   f"{model_id!r}'s {key} {agent[key]:g}")
+                  for key in ("radius", "v_max") if not math.isclose(getattr(spec.agent, key), agent[key],
+                                                                       rel_tol=1e-9, abs_tol=1e-12)]
+        if errors:
+            raise Invalid(errors)
 
     def list(self) -> list[dict]:
         return self.store.list("maps")

@@ -70,3 +70,17 @@ def test_no_path_to_the_goal_is_unreachable(client):
 def test_status_is_in_the_schema(client):
     props = client.get("/openapi.json").json()["components"]["schemas"]["VelocitiesOut"]["properties"]
     assert "in_obstacle" in str(props["status"]) and "blocks per step" in props["velocities"]["description"]
+
+
+# Model and scenario must agree on the agents ----------------------------------------------------
+
+@pytest.mark.parametrize("agent, loc, numbers", [
+    ({"radius": 0.4, "v_max": 0.2}, "agent.radius", ("0.4", "0.3")),
+    ({"radius": 0.3, "v_max": 0.1}, "agent.v_max", ("0.1", "0.2")),
+])
+def test_scenario_agent_must_match_the_model(client, agent, loc, numbers):
+    r = client.post("/maps", json={"map": {**PLUS, "agent": agent}, "model": "tiny"}, headers=ADMIN)
+    assert r.status_code == 422
+    (item,) = r.json()["detail"]
+    assert item["loc"] == loc and all(n in item["msg"] for n in numbers) and "tiny" in item["msg"], item
+    assert client.get("/maps").json() == []

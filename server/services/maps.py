@@ -24,6 +24,7 @@ import torch
 from model import LearnedPolicy
 from server.errors import Invalid, NotFound
 import server.services.agents as agents
+import server.services.obstacles as obstacles
 from server.services.models import ModelRegistry
 from server.settings import Settings
 from server.store import Store, now
@@ -76,6 +77,7 @@ class MapService:
             spec = parse(data, self.settings.map_limits())
         except MapError as err:
             raise Invalid(err.errors) from None
+        spec = obstacles.merged(spec)
         if model_id is not None and self.store.get("models", model_id) is None:
             raise Invalid([("model", f"no model {model_id!r} is registered")])
         model_id = model_id or self.models.default_id()

@@ -81,7 +81,7 @@ class BodyLimit:
 
 def build_services(settings: Settings) -> Services:
     store = Store(settings.data_dir)
-    models = ModelRegistry(store, settings.default_model)
+    models = ModelRegistry(store, settings.default_model, settings)
     models.register_shipped(settings.shipped_models_dir)
     return Services(store=store, models=models, maps=MapService(store, models, settings),
                     jobs=JobManager(store, models, settings),

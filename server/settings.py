@@ -62,6 +62,11 @@ class Settings(BaseSettings):
     max_simulation_runs: int = Field(16, ge=1)
     max_simulation_steps: int = Field(2000, ge=1)
     max_simulation_agent_steps: int = Field(200_000, ge=1)
+    # A model's sidecar is checked against these before its net is built: the net's size and
+    # every upload's hidden-state time grow with hidden² and k.
+    max_model_k: int = Field(64, ge=1)
+    max_model_hidden: int = Field(512, ge=1)
+    max_sidecar_depth: int = Field(16, ge=2)
 
     map_cache_size: int = Field(32, ge=1)
     simulation_workers: int = Field(1, ge=1)

@@ -17,6 +17,8 @@ from pathlib import Path
 
 from model import GRNN, SIDECAR_FILE, WEIGHTS_FILE, WeightsError, load
 from server.errors import Invalid, NotFound
+from server.services.sidecar import check_sidecar
+from server.settings import Settings
 from server.store import Store, now
 
 log = logging.getLogger(__name__)
@@ -26,9 +28,10 @@ _ID = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
 class ModelRegistry:
     """Registered models and a cache of their loaded nets (a net is small: ~12k parameters)."""
 
-    def __init__(self, store: Store, default_model: str):
+    def __init__(self, store: Store, default_model: str, settings: Settings | None = None):
         self.store = store
         self.default_model = default_model
+        self.settings = settings or Settings()
         self._nets: dict[str, GRNN] = {}
         self._lock = threading.Lock()
 
@@ -71,11 +74,13 @@ class ModelRegistry:
         model_id = model_id or f"m-{secrets.token_hex(6)}"
         if not _ID.match(model_id):
             raise Invalid([("id", f"model id {model_id!r} must match {_ID.pattern}")])
+        for fname in (WEIGHTS_FILE, SIDECAR_FILE):
+            if fname not in files:
+                raise Invalid([(fname, "file is missing")])
+        check_sidecar(files[SIDECAR_FILE], self.settings)
         tmp = self.store.temp_dir()
         try:
             for fname in (WEIGHTS_FILE, SIDECAR_FILE):
-                if fname not in files:
-                    raise Invalid([(fname, "file is missing")])
                 (tmp / fname).write_bytes(files[fname])
             try:
                 load(tmp)

@@ -4,16 +4,18 @@ from __future__ import annotations
 
 import asyncio
 import hmac
+import json
 import threading
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
 from fastapi import Depends, HTTPException, status
+from pydantic import ValidationError
 from starlette.requests import HTTPConnection
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 
-from server.errors import Busy, TooLarge
+from server.errors import Busy, Invalid, TooLarge, Unsupported, format_loc
 from server.jobs import JobManager
 from server.schemas import VelocitiesIn
 from server.services import MapService, ModelRegistry
@@ -93,3 +95,29 @@ def agent_arrays(body: VelocitiesIn, settings: Settings) -> tuple[np.ndarray, ..
     tentative = np.array([a.tentative_velocity or (0.0, 0.0) for a in body.agents], dtype=np.float64).reshape(n, 2)
     has_goal = np.array([a.goal is not None for a in body.agents], dtype=bool)
     return positions, goals, tentative, has_goal
+
+
+def stream_batch(message: dict, settings: Settings) -> tuple[np.ndarray, ...]:
+    """A WebSocket frame's batch, as :func:`agent_arrays`; every bad frame is a ServiceError.
+
+    Raises:
+        Unsupported: a binary frame (the stream reads JSON text).
+        TooLarge: a frame over ``max_body_bytes``, or too many agents.
+        Invalid: not JSON, nested too deeply for the parser, or not a ``VelocitiesIn``.
+    """
+    text = message.get("text")
+    if text is None:
+        raise Unsupported("binary frames are not read: send each batch as a JSON text frame")
+    if len(text) > settings.max_body_bytes:
+        raise TooLarge(f"frame larger than {settings.max_body_bytes} bytes")
+    try:
+        data = json.loads(text)
+    except ValueError as err:
+        raise Invalid([("", f"not JSON: {err}")]) from None
+    except RecursionError:  # the parser's own depth limit: refused before pydantic sees it
+        raise Invalid([("", "not JSON this service reads: nested too deeply")]) from None
+    try:
+        body = VelocitiesIn.model_validate(data)
+    except ValidationError as err:
+        raise Invalid([(format_loc(e["loc"]), e["msg"]) for e in err.errors()]) from None
+    return agent_arrays(body, settings)

@@ -41,6 +41,10 @@ class TooLarge(ServiceError):
     status = 413
 
 
+class Unsupported(ServiceError):
+    status = 415
+
+
 class Conflict(ServiceError):
     status = 409
 

@@ -5,10 +5,10 @@ import json
 import numpy as np
 from fastapi import APIRouter, Depends, Request, Response, WebSocket, WebSocketDisconnect
 from fastapi.concurrency import run_in_threadpool
-from pydantic import ValidationError
+from starlette.websockets import WebSocketDisconnected
 
-from server.deps import Services, agent_arrays, get_services
-from server.errors import ServiceError, format_loc
+from server.deps import Services, agent_arrays, get_services, stream_batch
+from server.errors import ServiceError
 from server.schemas import ErrorOut, VelocitiesIn, VelocitiesOut
 import server.services.agents as agents
 from server.services.maps import LoadedMap
@@ -37,8 +37,13 @@ def _answer(m: LoadedMap, v: np.ndarray, status: np.ndarray) -> dict:
     return {"velocities": v.tolist(), "status": agents.names(status), "rule": m.rule}
 
 
-def _errors(err: ValidationError) -> list[dict]:
-    return [{"loc": format_loc(e["loc"]), "msg": e["msg"]} for e in err.errors()]
+async def _send(websocket: WebSocket, message: dict) -> bool:
+    """Send unless the client has left; False then. Leaving before the answer is a client's right, not an error."""
+    try:
+        await websocket.send_json(message)
+    except (WebSocketDisconnect, WebSocketDisconnected):
+        return False
+    return True
 
 
 @router.websocket("/{map_id}/stream")
@@ -46,8 +51,9 @@ async def stream(websocket: WebSocket, map_id: str, services: Services = Depends
                  settings: Settings = Depends(get_settings)) -> None:
     """Each message ``{"agents": [...]}`` is answered, in order, with ``{"velocities", "status", "rule"}``.
 
-    A bad message is answered with ``{"error": status, "detail": ...}`` and the stream goes on;
-    an unknown map closes it with code 4404.
+    Any bad frame (binary, too large, not JSON, nested too deeply, wrong schema, too many agents)
+    is answered with ``{"error": status, "detail": ...}`` and the stream goes on; an unknown map
+    closes it with code 4404.
     """
     await websocket.accept()
     try:
@@ -56,18 +62,13 @@ async def stream(websocket: WebSocket, map_id: str, services: Services = Depends
         await websocket.close(code=4000 + err.status, reason=str(err)[:120])
         return
     while True:
-        try:
-            text = await websocket.receive_text()
-        except WebSocketDisconnect:
+        message = await websocket.receive()
+        if message["type"] == "websocket.disconnect":
             return
         try:
-            arrays = agent_arrays(VelocitiesIn.model_validate(json.loads(text)), settings)
-        except ValueError as err:  # ValidationError and JSONDecodeError are both ValueErrors
-            detail = _errors(err) if isinstance(err, ValidationError) else [{"loc": "", "msg": f"not JSON: {err}"}]
-            await websocket.send_json({"error": 422, "detail": detail})
-            continue
+            arrays = stream_batch(message, settings)
+            reply = _answer(m, *await run_in_threadpool(services.maps.query, m, *arrays))
         except ServiceError as err:
-            await websocket.send_json({"error": err.status, **err.body()})
-            continue
-        answer = await run_in_threadpool(services.maps.query, m, *arrays)
-        await websocket.send_json(_answer(m, *answer))
+            reply = {"error": err.status, **err.body()}
+        if not await _send(websocket, reply):
+            return

@@ -55,3 +55,9 @@ class NotImplementedYet(ServiceError):
 
 class Busy(ServiceError):
     status = 503
+
+
+class StorageFull(ServiceError):
+    """A write the data volume refused (full, read-only): 507 Insufficient Storage."""
+
+    status = 507

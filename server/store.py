@@ -9,7 +9,11 @@ Layout under the data directory::
 
 Order of writes keeps a crash harmless: files are written (temp name, fsync, rename) before the
 row that points at them is committed, and rows are deleted before their files. A crash can leave
-an orphan file, never a row without its file.
+an orphan file, never a row without its file; start-up removes orphan directories.
+
+A write that fails for want of space or permission (a full or read-only volume) raises
+:class:`~server.errors.StorageFull` (507), never a bare ``OSError``; the caller removes what it
+had begun.
 """
 
 from __future__ import annotations
@@ -21,11 +25,14 @@ import sqlite3
 import tempfile
 import threading
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from server.errors import Busy, StorageFull
 from sim import files
 
 _SCHEMA = """
@@ -40,6 +47,21 @@ CREATE TABLE IF NOT EXISTS jobs (
     model_id TEXT, error TEXT, created REAL NOT NULL, updated REAL NOT NULL);
 """
 _JSON_COLUMNS = {"spec", "meta", "request"}
+_TABLE_OF_DIR = {"maps": "maps", "models": "models", "jobs": "jobs"}
+
+
+@contextmanager
+def writing(what: str) -> Iterator[None]:
+    """Turn a failed write into a 507 (full or read-only volume) or 503 (database busy) that says what failed."""
+    try:
+        yield
+    except OSError as err:
+        raise StorageFull(f"could not store the {what}: {err.strerror or err} (is the data volume full or "
+                          "read-only?)") from None
+    except sqlite3.OperationalError as err:
+        if "full" in str(err) or "readonly" in str(err) or "disk" in str(err):
+            raise StorageFull(f"could not store the {what}: {err}") from None
+        raise Busy(f"the database could not store the {what}: {err}; try again") from None
 
 
 class Store:
@@ -62,6 +84,19 @@ class Store:
         self._db.executescript(_SCHEMA)
         shutil.rmtree(self.root / "tmp", ignore_errors=True)  # uploads half-received when the server died
         (self.root / "tmp").mkdir(exist_ok=True)
+        self.remove_orphans()
+
+    def remove_orphans(self) -> list[Path]:
+        """Remove ``maps/``, ``models/`` and ``jobs/`` directories that no row names (a crash or a
+        failed write between file and row); run at start, when no request is writing one."""
+        removed = []
+        for sub, table in _TABLE_OF_DIR.items():
+            known = {row["id"] for row in self._run(f"SELECT id FROM {table}")}
+            for path in sorted((self.root / sub).iterdir()):
+                if path.name not in known:
+                    (shutil.rmtree if path.is_dir() else os.unlink)(path)
+                    removed.append(path)
+        return removed
 
     def close(self) -> None:
         with self._lock:
@@ -80,12 +115,14 @@ class Store:
         values = {k: json.dumps(v) if k in _JSON_COLUMNS else v for k, v in row.items()}
         cols = ", ".join(values)
         marks = ", ".join("?" for _ in values)
-        self._run(f"INSERT INTO {table} ({cols}) VALUES ({marks})", tuple(values.values()))
+        with writing(f"{table[:-1]} row"):
+            self._run(f"INSERT INTO {table} ({cols}) VALUES ({marks})", tuple(values.values()))
 
     def update(self, table: str, key: str, **fields: Any) -> None:
         values = {k: json.dumps(v) if k in _JSON_COLUMNS else v for k, v in fields.items()}
         sets = ", ".join(f"{k} = ?" for k in values)
-        self._run(f"UPDATE {table} SET {sets} WHERE id = ?", (*values.values(), key))
+        with writing(f"{table[:-1]} row"):
+            self._run(f"UPDATE {table} SET {sets} WHERE id = ?", (*values.values(), key))
 
     def get(self, table: str, key: str) -> dict[str, Any] | None:
         rows = self._run(f"SELECT * FROM {table} WHERE id = ?", (key,))
@@ -97,7 +134,7 @@ class Store:
         return self._run(sql, tuple(where.values()))
 
     def delete(self, table: str, key: str) -> bool:
-        with self._lock:
+        with writing(f"deletion of the {table[:-1]}"), self._lock:
             cur = self._db.execute(f"DELETE FROM {table} WHERE id = ?", (key,))
         return cur.rowcount > 0
 
@@ -114,7 +151,8 @@ class Store:
 
     def temp_dir(self) -> Path:
         """A fresh directory on the data volume, so that a finished upload is renamed, not copied."""
-        return Path(tempfile.mkdtemp(dir=self.root / "tmp"))
+        with writing("upload"):
+            return Path(tempfile.mkdtemp(dir=self.root / "tmp"))
 
     def write_hidden(self, map_id: str, hidden: np.ndarray) -> None:
         import io
@@ -122,19 +160,26 @@ class Store:
         buf = io.BytesIO()
         np.save(buf, np.ascontiguousarray(hidden), allow_pickle=False)
         path = self.map_dir(map_id) / "hidden.npy"
-        path.parent.mkdir(parents=True, exist_ok=True)  # the store lays out its tree lazily
-        files.atomic_write(path, buf.getvalue())
+        with writing("hidden states"):
+            path.parent.mkdir(parents=True, exist_ok=True)  # the store lays out its tree lazily
+            files.atomic_write(path, buf.getvalue())
 
     def read_hidden(self, map_id: str) -> np.ndarray:
         return np.load(self.map_dir(map_id) / "hidden.npy", allow_pickle=False)
 
     def install_dir(self, source: Path, target: Path) -> None:
         """Move a complete directory into place with one rename, then make the rename durable."""
-        for f in source.iterdir():
-            with open(f, "rb") as fh:
-                os.fsync(fh.fileno())
-        os.replace(source, target)
-        files.fsync_dir(target.parent)
+        with writing("files"):
+            for f in source.iterdir():
+                with open(f, "rb") as fh:
+                    os.fsync(fh.fileno())
+            os.replace(source, target)
+            files.fsync_dir(target.parent)
+
+    def write_file(self, path: Path, data: bytes) -> None:
+        """Write one file of an upload being assembled (in :meth:`temp_dir`)."""
+        with writing("upload"):
+            path.write_bytes(data)
 
     def remove_dir(self, path: Path) -> None:
         shutil.rmtree(path, ignore_errors=True)

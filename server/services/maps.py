@@ -98,11 +98,16 @@ class MapService:
             start = time.perf_counter()
             policy = LearnedPolicy(world, net)
             ms = (time.perf_counter() - start) * 1e3
-            self.store.write_hidden(map_id, policy.hidden.numpy())
         row = {"id": map_id, "name": spec.name, "kind": "scenario" if isinstance(spec, Scenario) else "map",
                "spec": spec.to_dict(), "model_id": model_id, "radius": radius, "v_max": v_max,
                "blocks": world.grid.count, "hidden_state_ms": ms, "created": now()}
-        self.store.insert("maps", row)
+        try:
+            if policy is not None:
+                self.store.write_hidden(map_id, policy.hidden.numpy())
+            self.store.insert("maps", row)
+        except BaseException:
+            self.store.remove_dir(self.store.map_dir(map_id))  # no half-made map: no row, so no files
+            raise
         self._remember(LoadedMap(map_id, spec, world, policy, model_id))
         return row
 

@@ -16,7 +16,7 @@ import threading
 from pathlib import Path
 
 from model import GRNN, SIDECAR_FILE, WEIGHTS_FILE, WeightsError, load
-from server.errors import Invalid, NotFound
+from server.errors import Invalid, NotFound, ServiceError
 from server.services.sidecar import check_sidecar
 from server.settings import Settings
 from server.store import Store, now
@@ -81,7 +81,7 @@ class ModelRegistry:
         tmp = self.store.temp_dir()
         try:
             for fname in (WEIGHTS_FILE, SIDECAR_FILE):
-                (tmp / fname).write_bytes(files[fname])
+                self.store.write_file(tmp / fname, files[fname])
             try:
                 load(tmp)
             except WeightsError as err:
@@ -94,7 +94,11 @@ class ModelRegistry:
         finally:
             shutil.rmtree(tmp, ignore_errors=True)
         row = {"id": model_id, "name": name or model_id, "source": source, "meta": meta, "created": now()}
-        self.store.insert("models", row)
+        try:
+            self.store.insert("models", row)
+        except BaseException:
+            self.store.remove_dir(target)  # no row, so no files
+            raise
         return row
 
     def install_dir(self, directory: Path, *, model_id: str, name: str = "", source: str) -> dict:
@@ -112,7 +116,7 @@ class ModelRegistry:
                 continue
             try:
                 self.install_dir(directory, model_id=directory.name, source="shipped")
-            except (Invalid, OSError) as err:
+            except (ServiceError, OSError) as err:
                 log.warning("shipped model %s not registered: %s", directory, err)
                 continue
             added.append(directory.name)

@@ -7,7 +7,7 @@ import hmac
 import json
 import threading
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from fastapi import Depends, HTTPException, status
@@ -15,7 +15,7 @@ from pydantic import ValidationError
 from starlette.requests import HTTPConnection
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 
-from server.errors import Busy, Invalid, TooLarge, Unsupported, format_loc
+from server.errors import Busy, Invalid, TooLarge, TooMany, Unsupported, format_loc
 from server.jobs import JobManager
 from server.schemas import VelocitiesIn
 from server.services import MapService, ModelRegistry
@@ -34,15 +34,35 @@ class Services:
     jobs: JobManager
     pool: ThreadPoolExecutor  # simulations: CPU-bound, bounded, off the event loop
     pool_slots: threading.BoundedSemaphore  # queued + running simulations; beyond it, 503
+    # Simulations each caller without the token has queued or running: one client must not
+    # fill the whole queue and lock everyone else out (429 beyond its share).
+    per_client: dict[str, int] = field(default_factory=dict)
+    per_client_lock: threading.Lock = field(default_factory=threading.Lock)
 
-    async def in_pool(self, fn, *args):
-        """Run ``fn(*args)`` in the simulation pool; 503 when the pool's queue is full."""
-        if not self.pool_slots.acquire(blocking=False):
-            raise Busy("the simulation queue is full; try again later")
+    async def in_pool(self, fn, *args, client: str | None = None, client_limit: int = 0):
+        """Run ``fn(*args)`` in the simulation pool; 503 when the pool's queue is full.
+
+        ``client`` (None for admins) may have at most ``client_limit`` calls queued or running; 429 beyond.
+        """
+        if client is not None:
+            with self.per_client_lock:
+                if self.per_client.get(client, 0) >= client_limit:
+                    raise TooMany(f"at most {client_limit} simulation(s) at a time per client without the "
+                                  "admin token; wait for the running one")
+                self.per_client[client] = self.per_client.get(client, 0) + 1
         try:
-            return await asyncio.get_running_loop().run_in_executor(self.pool, fn, *args)
+            if not self.pool_slots.acquire(blocking=False):
+                raise Busy("the simulation queue is full; try again later")
+            try:
+                return await asyncio.get_running_loop().run_in_executor(self.pool, fn, *args)
+            finally:
+                self.pool_slots.release()
         finally:
-            self.pool_slots.release()
+            if client is not None:
+                with self.per_client_lock:
+                    self.per_client[client] -= 1
+                    if not self.per_client[client]:
+                        del self.per_client[client]
 
 
 def get_services(connection: HTTPConnection) -> Services:
@@ -64,6 +84,13 @@ def require_admin(credentials: HTTPAuthorizationCredentials | None = Depends(_be
     # Constant-time comparison: a timing side channel must not reveal the token byte by byte.
     if not hmac.compare_digest(credentials.credentials.encode(), settings.api_token.encode()):
         raise HTTPException(status.HTTP_403_FORBIDDEN, "wrong token")
+
+
+def is_admin(credentials: HTTPAuthorizationCredentials | None = Depends(_bearer),
+             settings: Settings = Depends(get_settings)) -> bool:
+    """Whether the caller holds the admin token (open routes that show admins more)."""
+    return bool(settings.api_token and credentials is not None
+                and hmac.compare_digest(credentials.credentials.encode(), settings.api_token.encode()))
 
 
 def map_row(map_id: str, services: Services = Depends(get_services)) -> dict:

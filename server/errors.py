@@ -53,6 +53,10 @@ class NotImplementedYet(ServiceError):
     status = 501
 
 
+class TooMany(ServiceError):
+    status = 429
+
+
 class Busy(ServiceError):
     status = 503
 

@@ -206,6 +206,19 @@ class JobManager:
             progress = {"round": len(history), "rounds": config.get("rounds") or DaggerConfig.rounds, "status": status}
         return {**row, "model": row["model_id"], "history": _json_safe(history), "progress": _json_safe(progress)}
 
+    @staticmethod
+    def public(view: dict) -> dict:
+        """A :meth:`view` for callers without the token: no server paths, no worker log text.
+
+        The resolved folders are absolute server paths, the progress status is the worker's last
+        log line, and a failed job's error carries the log's tail; a public error keeps only its
+        head (``"worker exited with status 1"``).
+        """
+        request = {k: v for k, v in view["request"].items() if not k.endswith("_path")}
+        progress = {k: v for k, v in view["progress"].items() if k != "status"}
+        error = view["error"].split(": ", 1)[0] if view["error"] else view["error"]
+        return {**view, "request": request, "progress": progress, "error": error}
+
     # Workers ----------------------------------------------------------------------------------
 
     def _check_capacity(self) -> None:

@@ -62,6 +62,7 @@ class Settings(BaseSettings):
     max_simulation_runs: int = Field(16, ge=1)
     max_simulation_steps: int = Field(2000, ge=1)
     max_simulation_agent_steps: int = Field(200_000, ge=1)
+    max_simulations_per_client: int = Field(1, ge=1)  # queued + running, for callers without the token
     # A model's sidecar is checked against these before its net is built: the net's size and
     # every upload's hidden-state time grow with hidden² and k.
     max_model_k: int = Field(64, ge=1)

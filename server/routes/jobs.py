@@ -7,7 +7,7 @@ from fastapi import APIRouter, Depends, Request
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import StreamingResponse
 
-from server.deps import Services, get_services, job_row, require_admin
+from server.deps import Services, get_services, is_admin, job_row, require_admin
 from server.jobs import TERMINAL
 from server.schemas import ErrorOut, JobIn, JobOut
 
@@ -15,8 +15,10 @@ router = APIRouter(prefix="/jobs", tags=["jobs"])
 _ADMIN = {401: {"model": ErrorOut}, 403: {"model": ErrorOut}, 404: {"model": ErrorOut}, 409: {"model": ErrorOut}}
 
 
-def job_out(services: Services, row: dict) -> JobOut:
-    return JobOut(**services.jobs.view(row))
+def job_out(services: Services, row: dict, admin: bool = True) -> JobOut:
+    """The job as its caller may see it: without the token, no server paths or log text."""
+    view = services.jobs.view(row)
+    return JobOut(**(view if admin else services.jobs.public(view)))
 
 
 @router.post("", status_code=202, dependencies=[Depends(require_admin)],
@@ -27,25 +29,28 @@ def submit_job(body: JobIn, services: Services = Depends(get_services)) -> JobOu
 
 
 @router.get("")
-def list_jobs(services: Services = Depends(get_services)) -> list[JobOut]:
-    return [job_out(services, row) for row in services.jobs.list()]
+def list_jobs(services: Services = Depends(get_services), admin: bool = Depends(is_admin)) -> list[JobOut]:
+    """Every job; with the token also its server paths and worker log lines."""
+    return [job_out(services, row, admin) for row in services.jobs.list()]
 
 
 @router.get("/{job_id}", responses={404: {"model": ErrorOut}})
-def get_job(row: dict = Depends(job_row), services: Services = Depends(get_services)) -> JobOut:
-    return job_out(services, row)
+def get_job(row: dict = Depends(job_row), services: Services = Depends(get_services),
+            admin: bool = Depends(is_admin)) -> JobOut:
+    return job_out(services, row, admin)
 
 
 @router.get("/{job_id}/events", responses={404: {"model": ErrorOut}},
             response_class=StreamingResponse)
-async def job_events(request: Request, job_id: str, services: Services = Depends(get_services)) -> StreamingResponse:
+async def job_events(request: Request, job_id: str, services: Services = Depends(get_services),
+                     admin: bool = Depends(is_admin)) -> StreamingResponse:
     """Server-sent events: one ``progress`` event per change of the job's view, ``end`` once it is over."""
     await run_in_threadpool(services.jobs.get, job_id)  # 404 before the stream starts
 
     async def events():
         last = None
         while not await request.is_disconnected():
-            view = job_out(services, await run_in_threadpool(services.jobs.get, job_id)).model_dump_json()
+            view = job_out(services, await run_in_threadpool(services.jobs.get, job_id), admin).model_dump_json()
             if view != last:
                 yield f"event: progress\ndata: {view}\n\n"
                 last = view

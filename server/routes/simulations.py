@@ -1,9 +1,9 @@
 """``POST /maps/{id}/simulations``: run a stored scenario server-side and return its trajectory."""
 
-from fastapi import APIRouter, Depends
+from fastapi import APIRouter, Depends, Request
 from fastapi.responses import JSONResponse
 
-from server.deps import Services, get_services, loaded_map
+from server.deps import Services, get_services, is_admin, loaded_map
 from server.schemas import ErrorOut, SimulationIn, SimulationOut
 from server.services.maps import LoadedMap
 from server.services.simulations import check_budget, run_simulation
@@ -14,15 +14,18 @@ router = APIRouter(prefix="/maps", tags=["simulations"])
 
 @router.post("/{map_id}/simulations", response_model=SimulationOut,
              responses={404: {"model": ErrorOut}, 413: {"model": ErrorOut}, 422: {"model": ErrorOut},
-                        503: {"model": ErrorOut}})
-async def simulate(body: SimulationIn, m: LoadedMap = Depends(loaded_map), services: Services = Depends(get_services),
-                   settings: Settings = Depends(get_settings)) -> JSONResponse:
+                        429: {"model": ErrorOut}, 503: {"model": ErrorOut}})
+async def simulate(body: SimulationIn, request: Request, m: LoadedMap = Depends(loaded_map),
+                   services: Services = Depends(get_services), settings: Settings = Depends(get_settings),
+                   admin: bool = Depends(is_admin)) -> JSONResponse:
     """Roll out the scenario ``runs`` times (seeds ``seed + k``) with a policy, in the worker pool.
 
-    Bounded by ``runs × max_agents × steps``; beyond the limit the answer is 413.
+    Bounded by ``runs × max_agents × steps``; beyond the limit the answer is 413. Without the
+    token a client (by address) may have ``max_simulations_per_client`` queued or running; 429 beyond.
     """
     horizon = check_budget(m.spec, body.runs, body.steps, settings)
+    client = None if admin else (request.client.host if request.client else "unknown")
     result = await services.in_pool(run_simulation, m.spec, body.policy, body.runs, body.seed, horizon,
-                                    services.models)
+                                    services.models, client=client, client_limit=settings.max_simulations_per_client)
     # Already plain JSON values: skip re-validating a trajectory of up to a million numbers.
     return JSONResponse({"map": m.id, **result})

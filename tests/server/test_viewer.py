@@ -182,14 +182,18 @@ def test_service_policies_answer_like_the_local_model(tmp_path, monkeypatch):
         local = LearnedPolicy(world, load_model(ROOT / "models/il")[0])
         pos = torch.tensor(world.grid.centres, dtype=torch.float64)[None] + 0.1
         gid = torch.zeros(pos.shape[:2], dtype=torch.long)
-        torch.testing.assert_close(remote(pos, gid), local(pos, gid), atol=1e-6, rtol=0)
+        got, want = remote(pos, gid), local(pos, gid)
+        # The service tells an agent in its goal's block to stop (status at_goal): an episode deletes it there.
+        at_goal = world.grid.locate(pos)[0] == world.grid.locate(world.goals[gid])[0]
+        assert at_goal.any() and (got[at_goal] == 0).all()
+        torch.testing.assert_close(got[~at_goal], want[~at_goal], atol=1e-6, rtol=0)
         assert policies["service:il"](world).map_id == remote.map_id  # uploaded once
         # `view --service URL --map ID`: the stored scenario, answered by its own rule, no token needed.
         monkeypatch.delenv("TRAFFIC_RULES_API_TOKEN", raising=False)
         seen = _view_args(monkeypatch, ["--service", client.base_url, "--map", remote.map_id])
         assert seen["policy"] == f"service map {remote.map_id}" and seen["scenario"].startswith("service/test-003")
         served = seen["policies"][seen["policy"]](World.for_scenario(seen["scenarios"][seen["scenario"]]))
-        torch.testing.assert_close(served(pos, gid), local(pos, gid), atol=1e-6, rtol=0)
+        torch.testing.assert_close(served(pos, gid)[~at_goal], want[~at_goal], atol=1e-6, rtol=0)
         with pytest.raises(ValueError, match="answers only on its own map"):
             seen["policies"][seen["policy"]](World.for_scenario(parse_scenario(STREET)))
 

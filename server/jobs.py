@@ -32,7 +32,7 @@ from model.training.rl import RLConfig
 from server.errors import Conflict, Invalid, NotFound, NotImplementedYet
 from server.services.models import ModelRegistry
 from server.settings import PROJECT_ROOT, Settings
-from server.store import Store, now
+from server.store import Store, now, writing
 from server.worker import EXIT_FILE
 
 log = logging.getLogger(__name__)
@@ -143,11 +143,17 @@ class JobManager:
         with self._lock:
             self._check_capacity()
             job_id = secrets.token_hex(6)
-            self.store.job_dir(job_id).mkdir(parents=True)
+            with writing("job's run directory"):
+                self.store.job_dir(job_id).mkdir(parents=True)
             request = {**request, "scenarios_path": str(scenarios), "validation_path": str(validation)}
             t = now()
-            self.store.insert("jobs", {"id": job_id, "kind": request["kind"], "state": "running", "request": request,
-                                       "pid": None, "model_id": None, "error": None, "created": t, "updated": t})
+            try:
+                self.store.insert("jobs", {"id": job_id, "kind": request["kind"], "state": "running",
+                                           "request": request, "pid": None, "model_id": None, "error": None,
+                                           "created": t, "updated": t})
+            except BaseException:
+                self.store.remove_dir(self.store.job_dir(job_id))  # no row, so no directory
+                raise
             self._launch(job_id, request, resume=False)
         return self.get(job_id)
 

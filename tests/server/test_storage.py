@@ -104,3 +104,13 @@ def test_delete_removes_every_file_of_the_map(client, settings):
     assert client.delete(f"/maps/{map_id}", headers=ADMIN).status_code == 204
     assert not folder.exists() and _dirs(settings, "maps") == []
     assert client.get(f"/maps/{map_id}/rules").status_code == 404
+
+
+def test_a_job_whose_directory_cannot_be_made_is_507(client, settings, monkeypatch):
+    for name in ("train", "val"):
+        (settings.scenarios_root / name).mkdir()
+        (settings.scenarios_root / name / "plus.json").write_text(json.dumps(PLUS))
+    monkeypatch.setattr(server.store.Path, "mkdir", _fail(errno.ENOSPC))
+    r = client.post("/jobs", json={"kind": "il", "scenarios": "train", "validation": "val"}, headers=ADMIN)
+    assert r.status_code == 507 and "run directory" in r.json()["detail"], r.text
+    assert client.get("/jobs").json() == [] and _dirs(settings, "jobs") == []

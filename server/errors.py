@@ -41,6 +41,10 @@ class TooLarge(ServiceError):
     status = 413
 
 
+class Unsupported(ServiceError):
+    status = 415
+
+
 class Conflict(ServiceError):
     status = 409
 
@@ -49,5 +53,15 @@ class NotImplementedYet(ServiceError):
     status = 501
 
 
+class TooMany(ServiceError):
+    status = 429
+
+
 class Busy(ServiceError):
     status = 503
+
+
+class StorageFull(ServiceError):
+    """A write the data volume refused (full, read-only): 507 Insufficient Storage."""
+
+    status = 507

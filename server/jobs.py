@@ -32,7 +32,7 @@ from model.training.rl import RLConfig
 from server.errors import Conflict, Invalid, NotFound, NotImplementedYet
 from server.services.models import ModelRegistry
 from server.settings import PROJECT_ROOT, Settings
-from server.store import Store, now
+from server.store import Store, now, writing
 from server.worker import EXIT_FILE
 
 log = logging.getLogger(__name__)
@@ -143,11 +143,17 @@ class JobManager:
         with self._lock:
             self._check_capacity()
             job_id = secrets.token_hex(6)
-            self.store.job_dir(job_id).mkdir(parents=True)
+            with writing("job's run directory"):
+                self.store.job_dir(job_id).mkdir(parents=True)
             request = {**request, "scenarios_path": str(scenarios), "validation_path": str(validation)}
             t = now()
-            self.store.insert("jobs", {"id": job_id, "kind": request["kind"], "state": "running", "request": request,
-                                       "pid": None, "model_id": None, "error": None, "created": t, "updated": t})
+            try:
+                self.store.insert("jobs", {"id": job_id, "kind": request["kind"], "state": "running",
+                                           "request": request, "pid": None, "model_id": None, "error": None,
+                                           "created": t, "updated": t})
+            except BaseException:
+                self.store.remove_dir(self.store.job_dir(job_id))  # no row, so no directory
+                raise
             self._launch(job_id, request, resume=False)
         return self.get(job_id)
 
@@ -205,6 +211,19 @@ class JobManager:
             history = record.get("rounds", [])
             progress = {"round": len(history), "rounds": config.get("rounds") or DaggerConfig.rounds, "status": status}
         return {**row, "model": row["model_id"], "history": _json_safe(history), "progress": _json_safe(progress)}
+
+    @staticmethod
+    def public(view: dict) -> dict:
+        """A :meth:`view` for callers without the token: no server paths, no worker log text.
+
+        The resolved folders are absolute server paths, the progress status is the worker's last
+        log line, and a failed job's error carries the log's tail; a public error keeps only its
+        head (``"worker exited with status 1"``).
+        """
+        request = {k: v for k, v in view["request"].items() if not k.endswith("_path")}
+        progress = {k: v for k, v in view["progress"].items() if k != "status"}
+        error = view["error"].split(": ", 1)[0] if view["error"] else view["error"]
+        return {**view, "request": request, "progress": progress, "error": error}
 
     # Workers ----------------------------------------------------------------------------------
 

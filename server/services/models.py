@@ -16,7 +16,9 @@ import threading
 from pathlib import Path
 
 from model import GRNN, SIDECAR_FILE, WEIGHTS_FILE, WeightsError, load
-from server.errors import Invalid, NotFound
+from server.errors import Invalid, NotFound, ServiceError
+from server.services.sidecar import check_sidecar
+from server.settings import Settings
 from server.store import Store, now
 
 log = logging.getLogger(__name__)
@@ -26,9 +28,10 @@ _ID = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
 class ModelRegistry:
     """Registered models and a cache of their loaded nets (a net is small: ~12k parameters)."""
 
-    def __init__(self, store: Store, default_model: str):
+    def __init__(self, store: Store, default_model: str, settings: Settings | None = None):
         self.store = store
         self.default_model = default_model
+        self.settings = settings or Settings()
         self._nets: dict[str, GRNN] = {}
         self._lock = threading.Lock()
 
@@ -71,12 +74,14 @@ class ModelRegistry:
         model_id = model_id or f"m-{secrets.token_hex(6)}"
         if not _ID.match(model_id):
             raise Invalid([("id", f"model id {model_id!r} must match {_ID.pattern}")])
+        for fname in (WEIGHTS_FILE, SIDECAR_FILE):
+            if fname not in files:
+                raise Invalid([(fname, "file is missing")])
+        check_sidecar(files[SIDECAR_FILE], self.settings)
         tmp = self.store.temp_dir()
         try:
             for fname in (WEIGHTS_FILE, SIDECAR_FILE):
-                if fname not in files:
-                    raise Invalid([(fname, "file is missing")])
-                (tmp / fname).write_bytes(files[fname])
+                self.store.write_file(tmp / fname, files[fname])
             try:
                 load(tmp)
             except WeightsError as err:
@@ -89,7 +94,11 @@ class ModelRegistry:
         finally:
             shutil.rmtree(tmp, ignore_errors=True)
         row = {"id": model_id, "name": name or model_id, "source": source, "meta": meta, "created": now()}
-        self.store.insert("models", row)
+        try:
+            self.store.insert("models", row)
+        except BaseException:
+            self.store.remove_dir(target)  # no row, so no files
+            raise
         return row
 
     def install_dir(self, directory: Path, *, model_id: str, name: str = "", source: str) -> dict:
@@ -107,7 +116,7 @@ class ModelRegistry:
                 continue
             try:
                 self.install_dir(directory, model_id=directory.name, source="shipped")
-            except (Invalid, OSError) as err:
+            except (ServiceError, OSError) as err:
                 log.warning("shipped model %s not registered: %s", directory, err)
                 continue
             added.append(directory.name)

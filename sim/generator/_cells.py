@@ -106,6 +106,24 @@ def oriented(rng: np.random.Generator, cw: int, ch: int, draw: Draw) -> Layout |
     return Layout(np.ascontiguousarray(cells), sites, drawn.kinds)
 
 
+def family_layout(draw: Draw, what: str) -> Callable[[np.random.Generator, int, int], Layout | None]:
+    """The contract's ``layout(rng, width, height)`` for a family that draws in one canonical frame.
+
+    Args:
+        draw: ``draw(rng, cw, ch) -> Layout | None`` on a ``cw × ch`` cell grid.
+        what: what the family draws, for the docstring (``"A warehouse"``).
+    """
+    def layout(rng: np.random.Generator, width: int, height: int) -> Layout | None:
+        return fitted(rng, *cell_size(width, height), draw)
+
+    layout.__doc__ = f"""{what} of ``width × height`` blocks (even), turned at random.
+
+    Everything random comes from ``rng``. Returns the layout, or None when nothing fits at this
+    size. Shapes: -> cells [width/2, height/2]
+    """
+    return layout
+
+
 def fitted(rng: np.random.Generator, cw: int, ch: int, draw: Draw, attempts: int = 20) -> Layout | None:
     """The first turned drawing that the common code can use: one component, sites enough and spread.
 

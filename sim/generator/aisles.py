@@ -21,29 +21,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from sim.generator._cells import assemble, cell_size, fitted, spaced
+from sim.generator._cells import assemble, family_layout, spaced
 from sim.generator.layout import Layout
 
 WIDE_MAIN_PROB = 0.3
 FAR_MAIN_PROB = 0.5
 DOCK_PROB = 0.35
 MIN_SEGMENT = 2  # cells of rack between two cross aisles
-
-
-def layout(rng: np.random.Generator, width: int, height: int) -> Layout | None:
-    """A warehouse of ``width × height`` blocks, turned at random.
-
-    Args:
-        rng: the only source of randomness.
-        width, height: map size in blocks (even).
-
-    Returns:
-        the layout, or None when nothing fits at this size.
-
-    Shapes:
-        -> cells [width/2, height/2]
-    """
-    return fitted(rng, *cell_size(width, height), draw)
 
 
 def draw(rng: np.random.Generator, cw: int, ch: int) -> Layout | None:
@@ -109,3 +93,6 @@ def _cross_aisles(rng: np.random.Generator, x0: int, x1: int) -> list[int]:
         columns.append(x)
         x += 1
     return columns
+
+
+layout = family_layout(draw, "A warehouse")

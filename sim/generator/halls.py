@@ -21,28 +21,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from sim.generator._cells import assemble, beside_walls, cell_size, fitted, spaced
+from sim.generator._cells import assemble, beside_walls, family_layout, spaced
 from sim.generator.layout import Layout
 
 BAND_PROB = 0.35
 WIDE_ENTRANCE_PROB = 0.4
 MIN_HALL = 4  # cells of open hall along each axis inside the bands
-
-
-def layout(rng: np.random.Generator, width: int, height: int) -> Layout | None:
-    """A hall of ``width × height`` blocks, turned at random.
-
-    Args:
-        rng: the only source of randomness.
-        width, height: map size in blocks (even).
-
-    Returns:
-        the layout, or None when nothing fits at this size.
-
-    Shapes:
-        -> cells [width/2, height/2]
-    """
-    return fitted(rng, *cell_size(width, height), draw)
 
 
 def draw(rng: np.random.Generator, cw: int, ch: int) -> Layout | None:
@@ -151,3 +135,6 @@ def _pillars(rng: np.random.Generator, cells: np.ndarray, hall: tuple[int, int, 
                 continue
             if cells[a - 1:a + 2, b - 1:b + 2].all():
                 cells[a, b] = False
+
+
+layout = family_layout(draw, "An open hall with pillars")

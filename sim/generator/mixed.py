@@ -21,27 +21,11 @@ from __future__ import annotations
 import numpy as np
 
 from sim.generator import aisles, halls, rooms
-from sim.generator._cells import Draw, assemble, cell_size, doorways, fitted, join, oriented, spaced
+from sim.generator._cells import Draw, assemble, doorways, family_layout, join, oriented, spaced
 from sim.generator.layout import Layout
 
 MIN_REGION = 2  # cells along each side of a region
 LOOP_PROB = 0.5
-
-
-def layout(rng: np.random.Generator, width: int, height: int) -> Layout | None:
-    """A mixture of ``width × height`` blocks, turned at random.
-
-    Args:
-        rng: the only source of randomness.
-        width, height: map size in blocks (even).
-
-    Returns:
-        the layout, or None when nothing fits at this size.
-
-    Shapes:
-        -> cells [width/2, height/2]
-    """
-    return fitted(rng, *cell_size(width, height), draw)
 
 
 def draw(rng: np.random.Generator, cw: int, ch: int) -> Layout | None:
@@ -121,3 +105,6 @@ def _cut(rng: np.random.Generator, n: int, parts: int) -> int:
     lo, hi = MIN_REGION, n - (parts - 1) * (MIN_REGION + 1)
     share = (n - (parts - 1)) // parts
     return int(np.clip(share + rng.integers(-share // 3, share // 3 + 1), lo, hi))
+
+
+layout = family_layout(draw, "A mixture of families")

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from sim.generator._cells import assemble, cell_size, doorways, fitted, join, spaced
+from sim.generator._cells import assemble, doorways, family_layout, join, spaced
 from sim.generator.layout import Layout
 
 MIN_ROOM = 2  # cells: a room one cell wide is a corridor, not a room
@@ -27,22 +27,6 @@ SPINE_PROB = 0.5
 WIDE_SPINE_PROB = 0.25
 LONG_WALL = 8  # cells of shared wall above which a pair of rooms may get a second door
 SECOND_DOOR_PROB = 0.3
-
-
-def layout(rng: np.random.Generator, width: int, height: int) -> Layout | None:
-    """A rooms floor of ``width × height`` blocks, turned at random.
-
-    Args:
-        rng: the only source of randomness.
-        width, height: map size in blocks (even).
-
-    Returns:
-        the layout, or None when nothing fits at this size.
-
-    Shapes:
-        -> cells [width/2, height/2]
-    """
-    return fitted(rng, *cell_size(width, height), draw)
 
 
 def draw(rng: np.random.Generator, cw: int, ch: int) -> Layout | None:
@@ -148,3 +132,6 @@ def _room_sites(rng: np.random.Generator, rooms: list[tuple[int, int, int, int]]
             corner = rng.integers(2, size=2)
             sites.append((x1 - 1 if corner[0] else x0, y1 - 1 if corner[1] else y0))
     return np.array(sites, dtype=np.int64).reshape(-1, 2)
+
+
+layout = family_layout(draw, "A rooms floor")

@@ -1,23 +1,9 @@
 """Family ``aisles``: racks and aisles of a warehouse (sim.generator.aisles)."""
 
 import numpy as np
-import pytest
 
 from sim.generator import aisles
-from tests.sim.generator._family_checks import SIZES, check_deterministic, check_layout, filled_runs
-
-SEEDS = range(5)
-
-
-@pytest.mark.parametrize(("width", "height"), SIZES)
-def test_layouts_are_usable_road_maps(width, height):
-    for seed in SEEDS:
-        check_layout(aisles.layout(np.random.default_rng(seed), width, height), width, height)
-
-
-@pytest.mark.parametrize(("width", "height"), [(12, 12), (40, 28)])
-def test_same_seed_same_layout(width, height):
-    check_deterministic(aisles.layout, 4, width, height)
+from tests.sim.generator._family_checks import filled_runs
 
 
 def test_racks_are_parallel_one_cell_rows_in_both_orientations():

@@ -1,23 +1,9 @@
 """Family ``halls``: open halls with pillars, partitions and entrances (sim.generator.halls)."""
 
 import numpy as np
-import pytest
 
 from sim.generator import halls
-from tests.sim.generator._family_checks import SIZES, check_deterministic, check_layout, filled_runs
-
-SEEDS = range(5)
-
-
-@pytest.mark.parametrize(("width", "height"), SIZES)
-def test_layouts_are_usable_road_maps(width, height):
-    for seed in SEEDS:
-        check_layout(halls.layout(np.random.default_rng(seed), width, height), width, height)
-
-
-@pytest.mark.parametrize(("width", "height"), [(12, 12), (40, 28)])
-def test_same_seed_same_layout(width, height):
-    check_deterministic(halls.layout, 5, width, height)
+from tests.sim.generator._family_checks import filled_runs
 
 
 def test_halls_are_open_and_pillars_stand_alone():

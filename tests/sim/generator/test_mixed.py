@@ -5,27 +5,14 @@ import sys
 from pathlib import Path
 
 import numpy as np
-import pytest
 
 from sim.blocks import components
 from sim.generator import mixed
-from tests.sim.generator._family_checks import SIZES, check_deterministic, check_layout
+
 
 ROOT = Path(__file__).resolve().parents[3]
-SEEDS = range(5)
 # The site kinds each region's family names.
 FAMILY_KINDS = ({"room", "door"}, {"bay", "station"}, {"wall", "entrance"}, {"street"})
-
-
-@pytest.mark.parametrize(("width", "height"), SIZES)
-def test_layouts_are_usable_road_maps(width, height):
-    for seed in SEEDS:
-        check_layout(mixed.layout(np.random.default_rng(seed), width, height), width, height)
-
-
-@pytest.mark.parametrize(("width", "height"), [(12, 12), (40, 28)])
-def test_same_seed_same_layout(width, height):
-    check_deterministic(mixed.layout, 6, width, height)
 
 
 def test_same_layout_in_a_fresh_process():

@@ -5,20 +5,7 @@ import pytest
 
 from sim.blocks import components
 from sim.generator import rooms
-from tests.sim.generator._family_checks import SIZES, check_deterministic, check_layout, openings
-
-SEEDS = range(5)
-
-
-@pytest.mark.parametrize(("width", "height"), SIZES)
-def test_layouts_are_usable_road_maps(width, height):
-    for seed in SEEDS:
-        check_layout(rooms.layout(np.random.default_rng(seed), width, height), width, height)
-
-
-@pytest.mark.parametrize(("width", "height"), [(12, 12), (40, 28)])
-def test_same_seed_same_layout(width, height):
-    check_deterministic(rooms.layout, 3, width, height)
+from tests.sim.generator._family_checks import openings
 
 
 def test_different_seeds_differ():

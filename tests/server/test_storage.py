@@ -13,18 +13,8 @@ from fastapi.testclient import TestClient
 
 import server.store
 from server.app import create_app
-from tests.server.test_api import ADMIN, PLUS, make_settings, tiny_model
-
-
-@pytest.fixture
-def settings(tmp_path):
-    return make_settings(tmp_path)
-
-
-@pytest.fixture
-def client(settings):
-    with TestClient(create_app(settings)) as c:
-        yield c
+# The service's own fixtures (settings, client), shared rather than written again.
+from tests.server.test_api import ADMIN, PLUS, client, make_settings, settings, tiny_model  # noqa: F401
 
 
 def _fail(code):

@@ -9,6 +9,13 @@ runs ``K`` times; every agent query then reads one block's state:
 
     v = clamp(RFU(h^K_{I(x)}, x − I(x), v̄)),    I(x) = floor(x) + 0.5.
 
+A *timed* net (``period`` P set, DESIGN §12) also feeds the RFU the phase of the clock,
+
+    v = clamp(RFU(h^K_{I(x)}, x − I(x), v̄, φ(t))),    φ(t) = (cos 2πt/P, sin 2πt/P),
+
+with ``t`` in steps; the hidden states stay per map. The static rule is the case that ignores φ
+(:func:`with_period` makes a timed net from a static one whose phase weights are zero).
+
 Every layer is written once as a function of its weights, so the same code runs the module's own
 parameters (training, ``[out, in]`` weights) and ``P`` parameter vectors at once (evolution
 strategies, ``[P, out, in]`` weights, see :func:`batch_parameters`). With batched weights every
@@ -17,6 +24,7 @@ tensor that depends on them carries a leading ``P`` dimension.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass
 from typing import Literal
@@ -42,6 +50,8 @@ from sim.world import clamp_speed
 DEFAULT_K = 12
 RFU_WIDTHS = (32, 32, 16)  # paper §V: FC32→ReLU→FC32→ReLU→FC16→ReLU→FC2
 SLOTS = 4  # neighbour slots E, N, W, S
+PHASE = 2  # φ(t) = (cos, sin) of a timed rule
+MAX_PERIOD = 100_000  # steps; a cycle longer than any horizon would be a static rule with extra inputs
 
 Weights = Mapping[str, torch.Tensor]
 
@@ -55,11 +65,14 @@ class GRNNConfig:
         aggregate: ``"concat"`` (the four slots side by side, zeros where a neighbour is absent)
             or ``"sum"`` (over the present neighbours) for the paper's ⊕.
         hidden: ``|h|``, also the width of EConv and H (FC32 in the paper).
+        period: for a timed rule, the cycle P in steps of its phase input φ(t); None (the
+            paper's rule, and every model saved before timed rules) has no phase input.
     """
 
     k: int = DEFAULT_K
     aggregate: Literal["concat", "sum"] = "concat"
     hidden: int = 32
+    period: int | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.k, int) or isinstance(self.k, bool) or self.k < 1:
@@ -68,9 +81,21 @@ class GRNNConfig:
             raise ValueError(f"aggregate must be 'concat' or 'sum', got {self.aggregate!r}")
         if not isinstance(self.hidden, int) or isinstance(self.hidden, bool) or self.hidden < 1:
             raise ValueError(f"hidden must be a positive integer, got {self.hidden!r}")
+        if self.period is not None and (not isinstance(self.period, int) or isinstance(self.period, bool)
+                                        or not 2 <= self.period <= MAX_PERIOD):
+            raise ValueError(f"period must be an integer number of steps in [2, {MAX_PERIOD}], got {self.period!r}")
+
+    @property
+    def timed(self) -> bool:
+        return self.period is not None
 
     def to_dict(self) -> dict:
-        return asdict(self)
+        """The architecture as saved; a static net has no ``period`` key, so its files are
+        byte for byte those written before timed rules existed."""
+        d = asdict(self)
+        if self.period is None:
+            del d["period"]
+        return d
 
 
 def linear(x: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor) -> torch.Tensor:
@@ -136,7 +161,7 @@ class GRNN(nn.Module):
         agg = SLOTS * h if config.aggregate == "concat" else h
         self.econv = MLP((2 + h, h, h, h), relu_last=False)
         self.update_net = MLP((h + agg, h, h), relu_last=True)
-        self.rfu = MLP((h + 2 + 2, *RFU_WIDTHS, 2), relu_last=False)
+        self.rfu = MLP((h + 2 + 2 + (PHASE if config.timed else 0), *RFU_WIDTHS, 2), relu_last=False)
 
     def message(self, centres: torch.Tensor, neighbours: torch.Tensor, h: torch.Tensor,
                 weights: Weights | None = None) -> torch.Tensor:
@@ -200,10 +225,12 @@ class GRNN(nn.Module):
         return h
 
     def query(self, hidden: torch.Tensor, block_ids: torch.Tensor, offsets: torch.Tensor, v_bar: torch.Tensor,
-              *, v_max: float, weights: Weights | None = None) -> torch.Tensor:
-        """``v = clamp(RFU(h^K_{I(x)}, x − I(x), v̄))`` for every agent at once.
+              *, v_max: float, weights: Weights | None = None,
+              step: float | torch.Tensor | None = None) -> torch.Tensor:
+        """``v = clamp(RFU(h^K_{I(x)}, x − I(x), v̄[, φ(step)]))`` for every agent at once.
 
         Agents off the block grid (``block_ids == -1``) get ``clamp(v̄)``, the baseline velocity.
+        A timed net needs ``step`` (one number, or one per agent); a static one ignores it.
 
         Args:
             hidden: ``h^K`` from :meth:`hidden_states`.
@@ -211,6 +238,7 @@ class GRNN(nn.Module):
             offsets: ``x − I(x)``, the agent's position relative to its block centre.
             v_bar: the tentative (shortest-path) velocity.
             v_max: speed limit of the paper's clamp.
+            step: the time in steps (a timed net's φ input); broadcast against ``block_ids``.
             weights: optional parameters; with batched weights ``hidden`` is ``[P, B, hidden]``
                 and every agent tensor leads with ``P`` (environment ``p`` uses vector ``p``).
 
@@ -225,7 +253,13 @@ class GRNN(nn.Module):
             h = hidden[p, b]
         else:
             h = hidden[b]
-        v = self.rfu(torch.cat([h, offsets, v_bar], dim=-1), weights, "rfu.")
+        inputs = [h, offsets, v_bar]
+        if self.config.timed:
+            if step is None:
+                raise ValueError(f"this rule is timed (period {self.config.period} steps): give the step")
+            phi = phase(step, self.config.period, h.dtype)  # [..., 2], broadcast to every agent
+            inputs.append(torch.broadcast_to(phi, (*block_ids.shape, PHASE)))
+        v = self.rfu(torch.cat(inputs, dim=-1), weights, "rfu.")
         v = torch.where(on_grid.unsqueeze(-1), v, v_bar)
         return clamp_speed(v, v_max)
 
@@ -233,6 +267,34 @@ class GRNN(nn.Module):
         """dtype of the weights in use (the compute dtype)."""
         source = weights.values() if weights is not None else self.parameters()
         return next(iter(source)).dtype
+
+
+def phase(step: float | torch.Tensor, period: int, dtype: torch.dtype = torch.float64) -> torch.Tensor:
+    """``φ(t) = (cos 2πt/P, sin 2πt/P)``, computed from ``t mod P`` in float64 so that a large
+    step (a long-lived map's clock) loses no precision.
+
+    Shapes:
+        step scalar -> [2]; step [...] -> [..., 2]
+    """
+    t = torch.as_tensor(step, dtype=torch.float64)
+    angle = 2 * math.pi * torch.remainder(t, period) / period
+    return torch.stack([torch.cos(angle), torch.sin(angle)], dim=-1).to(dtype)
+
+
+def with_period(net: GRNN, period: int) -> GRNN:
+    """A timed copy of a static net that answers exactly as it does at every step.
+
+    The RFU's first layer gets two input columns for φ(t), set to zero; every other weight is
+    copied. This is the timed rule's warm start (DESIGN §12): ES then learns what φ should change.
+    """
+    if net.config.timed:
+        raise ValueError(f"the net is already timed (period {net.config.period})")
+    timed = GRNN(GRNNConfig(**{**net.config.to_dict(), "period": period})).to(net.param_dtype())
+    state = net.state_dict()
+    first = state["rfu.layers.0.weight"]  # [out, in]: φ's columns go last, as query concatenates it
+    state["rfu.layers.0.weight"] = torch.cat([first, first.new_zeros(first.shape[0], PHASE)], dim=1)
+    timed.load_state_dict(state)
+    return timed.eval()
 
 
 def _batch_size(weights: Weights | None) -> tuple[int, ...]:

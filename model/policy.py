@@ -23,12 +23,14 @@ HEADINGS = torch.tensor([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0], [0.0, -1.0]], dtyp
 
 
 def follow_rule(net: GRNN, hidden: torch.Tensor, grid: BlockGrid, positions: torch.Tensor, v_bar: torch.Tensor, *,
-                v_max: float, block: torch.Tensor | None = None, weights: Weights | None = None) -> torch.Tensor:
-    """``clamp(RFU(h_{I(x)}, x − I(x), v̄))`` in the compute dtype (the hidden states' dtype), differentiable.
+                v_max: float, block: torch.Tensor | None = None, weights: Weights | None = None,
+                step: float | torch.Tensor | None = None) -> torch.Tensor:
+    """``clamp(RFU(h_{I(x)}, x − I(x), v̄[, φ(step)]))`` in the compute dtype (the hidden states' dtype), differentiable.
 
     Args:
         hidden: ``h^K`` of ``grid`` from :meth:`GRNN.hidden_states` (with ``weights``, if given).
         block: the block of each position where the caller already knows it; default ``I(x)``.
+        step: the time in steps, which a timed net needs (one number or one per position).
 
     Shapes:
         hidden [B, hidden], positions [..., 2], v_bar [..., 2], block [...] -> [..., 2]
@@ -37,7 +39,7 @@ def follow_rule(net: GRNN, hidden: torch.Tensor, grid: BlockGrid, positions: tor
     dtype = hidden.dtype
     located, offsets = grid.locate(positions)
     block = located if block is None else block
-    return net.query(hidden, block, offsets.to(dtype), v_bar.to(dtype), v_max=v_max, weights=weights)
+    return net.query(hidden, block, offsets.to(dtype), v_bar.to(dtype), v_max=v_max, weights=weights, step=step)
 
 
 class LearnedPolicy:
@@ -45,6 +47,9 @@ class LearnedPolicy:
 
     The hidden states are a snapshot of the net's weights at construction: after changing the
     weights (a DAgger round, an ES update) call :meth:`refresh` or build a new policy.
+
+    A timed net (``timed`` True) answers at a time: ``step`` is the step since the episode's
+    (or the map's) start, which the simulator passes to every policy that is ``timed``.
 
     Args:
         world: the map, agent parameters and registered goals.
@@ -90,8 +95,14 @@ class LearnedPolicy:
         with torch.inference_mode():
             self.hidden = self.net.hidden_states(self.world.grid, self._weights)  # [(E,) B, hidden]
 
-    def rule(self, positions: torch.Tensor, v_bar: torch.Tensor, block: torch.Tensor | None = None) -> torch.Tensor:
-        """The rule's answer to tentative velocities: ``clamp(RFU(h_{I(x)}, x − I(x), v̄))``.
+    @property
+    def timed(self) -> bool:
+        """Whether the answers depend on the step (the net has a phase input)."""
+        return self.net.config.timed
+
+    def rule(self, positions: torch.Tensor, v_bar: torch.Tensor, block: torch.Tensor | None = None,
+             step: float | torch.Tensor | None = None) -> torch.Tensor:
+        """The rule's answer to tentative velocities: ``clamp(RFU(h_{I(x)}, x − I(x), v̄[, φ(step)]))``.
 
         Agents off the block grid get ``clamp(v̄)``.
 
@@ -99,6 +110,7 @@ class LearnedPolicy:
             positions: agent positions (float64).
             v_bar: their tentative velocities ``v̄``.
             block: the block of each position where the caller already knows it; default ``I(x)``.
+            step: the time in steps; needed by a timed rule, ignored by a static one.
 
         Shapes:
             positions [..., 2], v_bar [..., 2], block [...] -> [..., 2] float64
@@ -106,12 +118,13 @@ class LearnedPolicy:
         """
         with torch.inference_mode():
             v = follow_rule(self.net, self.hidden, self.world.grid, positions, v_bar, v_max=self.world.v_max,
-                            block=block, weights=self._weights)
+                            block=block, weights=self._weights, step=step)
         # Clamp again in float64: float32 rounding can leave |v| a few ulps above v_max.
         return clamp_speed(v.to(torch.float64), self.world.v_max)
 
-    def __call__(self, positions: torch.Tensor, goal_ids: torch.Tensor) -> torch.Tensor:
-        """Rule-following velocities: :meth:`rule` of ``v̄ = SP(x, g)``.
+    def __call__(self, positions: torch.Tensor, goal_ids: torch.Tensor,
+                 step: float | torch.Tensor | None = None) -> torch.Tensor:
+        """Rule-following velocities: :meth:`rule` of ``v̄ = SP(x, g)`` (at ``step`` for a timed rule).
 
         Shapes:
             positions [..., 2] float64, goal_ids [...] -> [..., 2] float64
@@ -123,14 +136,16 @@ class LearnedPolicy:
         world = self.world
         with torch.inference_mode():
             v_bar = world.graph.sp(positions, goal_ids, world.v_max)
-        return self.rule(positions, v_bar)
+        return self.rule(positions, v_bar, step=step)
 
 
-def heading_responses(world: World, policy: LearnedPolicy | None) -> tuple[torch.Tensor, torch.Tensor]:
+def heading_responses(world: World, policy: LearnedPolicy | None,
+                      step: float | None = None) -> tuple[torch.Tensor, torch.Tensor]:
     """The rule's velocity for ``v̄ = v_max · heading`` at every block centre, headings E, N, W, S.
 
     The one reading of a rule as a field: ``GET /maps/{id}/rules`` draws it and
     :mod:`model.export` classifies it. ``policy`` None is the baseline, ``v = clamp(v̄)``.
+    A timed rule is read at ``step`` (its field at that time); a static one ignores it.
 
     Returns:
         (centres [B, 2], velocities [B, 4, 2]), float64.
@@ -142,4 +157,4 @@ def heading_responses(world: World, policy: LearnedPolicy | None) -> tuple[torch
     if policy is None:
         return centres, clamp_speed(v_bar, world.v_max)
     block = torch.arange(count)[:, None].expand(count, 4)
-    return centres, policy.rule(positions, v_bar, block)
+    return centres, policy.rule(positions, v_bar, block, step=step)

@@ -4,7 +4,7 @@ A model directory holds two files (DESIGN §6: nothing that can execute code on 
 
     model.safetensors   the state dict, tensors only
     model.json          {"format_version": 1,
-                         "architecture": {"k", "aggregate", "hidden"},
+                         "architecture": {"k", "aggregate", "hidden"[, "period"]},
                          "agent": {"radius", "v_max"},
                          "training": {"dataset", "method", "iterations", "rounds", "config"},
                          "metrics": {...}, "parameters": D, "dtype": "float32",
@@ -207,7 +207,8 @@ def _architecture(path: Path, arch: dict) -> GRNNConfig:
     unknown = sorted(set(arch) - known)
     if unknown:
         raise WeightsError(path, f"unknown architecture keys {unknown} (known: {sorted(known)})")
-    missing = sorted(known - set(arch))
+    # ``period`` came with timed rules: a sidecar without it is a static rule, as every older one is.
+    missing = sorted(known - set(arch) - {"period"})
     if missing:
         raise WeightsError(path, f"architecture lacks {missing}")
     try:

@@ -21,6 +21,7 @@ import sim._episode_kernel as episode_kernel
 from sim.crowd import CrowdState, NavigatorConfig, Simulator
 from sim.maps import Scenario
 from sim.metrics import EpisodeMetrics, eligible, fraction_of_travel, soft_min
+from sim.rules import ask
 from sim.world import World
 
 
@@ -119,7 +120,8 @@ class Episode:
     Args:
         world: the scenario's world (its goals are registered here if missing).
         scenario: the scenario; its ``horizon`` bounds the steps.
-        policy: ``(positions [E, N, 2], goal_ids [E, N]) -> desired velocities [E, N, 2]``.
+        policy: ``(positions [E, N, 2], goal_ids [E, N]) -> desired velocities [E, N, 2]``; a
+            ``timed`` one is also given the step (:func:`sim.rules.ask`).
         seeds: one seed per environment.
         config: episode settings.
         simulator: the navigator (default: one built for the scenario).
@@ -213,7 +215,7 @@ class Episode:
             self._sd0.numpy(), self._best.numpy(), self._last_progress.numpy(), self._spawned.numpy())
 
         gid = self.goal_ids[group]
-        desired = torch.where(alive.unsqueeze(-1), self.policy(pos, gid), 0.0)
+        desired = torch.where(alive.unsqueeze(-1), ask(self.policy, pos, gid, t), 0.0)
         if self.on_step is not None:
             self.on_step(pos, gid, alive)
         state = self.sim.step(CrowdState(positions=pos, velocities=vel, alive=alive), desired)
@@ -272,7 +274,8 @@ def rollout(
 
     Args:
         world: the scenario's world (its goals are registered here if missing).
-        policy: ``(positions [E, N, 2], goal_ids [E, N]) -> desired velocities [E, N, 2]``.
+        policy: ``(positions [E, N, 2], goal_ids [E, N]) -> desired velocities [E, N, 2]``; a
+            ``timed`` one is also given the step (:func:`sim.rules.ask`).
         seeds: one seed per environment.
         on_step: called after each step's policy query with ``(positions, goal_ids, alive)``;
             imitation learning uses it to collect visited states.

@@ -34,6 +34,10 @@ _MOVES = np.array([[1, 0], [0, 1], [-1, 0], [0, -1]], dtype=np.int64)
 class Policy(Protocol):
     """What the simulator asks every step.
 
+    A time-dependent policy (a timed learned rule, DESIGN §12) has ``timed = True`` and is
+    asked ``policy(positions, goal_ids, step=t)``, ``t`` the steps since the episode's start;
+    every other policy is asked without the step (see :func:`ask`).
+
     Shapes:
         positions: [..., 2] float64, goal_ids: [...] int64 -> velocities [..., 2] float64
     """
@@ -41,6 +45,17 @@ class Policy(Protocol):
     world: World
 
     def __call__(self, positions: torch.Tensor, goal_ids: torch.Tensor) -> torch.Tensor: ...
+
+
+def ask(policy: Policy, positions: torch.Tensor, goal_ids: torch.Tensor, step: int) -> torch.Tensor:
+    """The policy's velocities at ``step``: the one place a simulation passes its time on.
+
+    Shapes:
+        positions [..., 2] float64, goal_ids [...] -> [..., 2] float64
+    """
+    if getattr(policy, "timed", False):
+        return policy(positions, goal_ids, step=step)
+    return policy(positions, goal_ids)
 
 
 class BaselinePolicy:

@@ -58,6 +58,12 @@ def default_curriculum(iterations: int) -> tuple[Stage, ...]:
     return (Stage(0, 24, 80), Stage(iterations // 5, 40, 160), Stage(2 * iterations // 5))
 
 
+def all_sizes_curriculum() -> tuple[Stage, ...]:
+    """The buckets of :func:`default_curriculum`, all open from iteration 0: every iteration's
+    slots cycle over small, medium and large maps (for a run that starts from a trained rule)."""
+    return (Stage(0, 24, 80), Stage(0, 40, 160), Stage(0))
+
+
 def check_curriculum(stages: Sequence[Stage]) -> None:
     if not stages or stages[0].start != 0 or any(b.start < a.start for a, b in zip(stages, stages[1:])):
         raise ValueError(f"curriculum stages must start at 0 and be ordered by start, got {stages}")

@@ -28,9 +28,10 @@ from pathlib import Path
 
 import torch
 
-from model.grnn import GRNN
+from model.grnn import GRNN, GRNNConfig, with_period
 from model.training.checkpoints import CHECKPOINT_DIR, LATEST
 from model.training.progress import Progress, Quiet
+from model.training.rl_jobs import all_sizes_curriculum
 from model.training.scenarios import spread
 from model.weights import WeightsError, load
 from sim.maps import MapError, Scenario
@@ -105,6 +106,10 @@ class EvolutionRequest(_Request):
         validation_count: validation scenarios, spread over families and sizes; the checkpoint
             that ships is selected on them (do-no-harm per scenario), hence more than IL's.
         scenarios_per_iteration: training scenarios each candidate's fitness averages over.
+        curriculum: ``"staged"`` (small maps first, :func:`~model.training.rl_jobs.default_curriculum`)
+            or ``"all"`` (every size from iteration 0, for a run that starts from a trained rule).
+        period: train a timed rule (DESIGN §12) with this cycle in steps. From a static model
+            (``init`` a directory) the phase weights start at zero, so iteration 0 is that rule.
     """
 
     scenarios: str = "scenarios/rl_train"
@@ -115,6 +120,8 @@ class EvolutionRequest(_Request):
     init: str = "pass-through"
     backend: str = "inprocess"
     workers: int = 2
+    curriculum: str = "staged"
+    period: int | None = None
 
 
 @dataclass(frozen=True)
@@ -278,6 +285,10 @@ def _fresh_evolution(request: EvolutionRequest):
         es = replace(es, lr=request.lr, lr_after=min(request.lr, es.lr_after))
     options = {k: v for k, v in {"iterations": request.iterations, "seed": request.seed, "horizon": request.horizon,
                                  "scenarios_per_iteration": request.scenarios_per_iteration}.items() if v is not None}
+    if request.curriculum not in ("staged", "all"):
+        raise RunError(None, f"curriculum must be 'staged' or 'all', got {request.curriculum!r}")
+    if request.curriculum == "all":
+        options["curriculum"] = all_sizes_curriculum()
     if request.init not in ("pass-through", "random"):
         try:
             net, meta = load(request.init)
@@ -286,11 +297,24 @@ def _fresh_evolution(request: EvolutionRequest):
         # Weights that only ES ever shaped keep the run pure RL; anything an expert taught
         # (IL, or ES started from IL) makes it the labelled from-IL variant.
         init = "rl" if meta.method == "rl-es" else "il"
-        return RLConfig(es=es, init=init, init_from=str(request.init), **options), net
+        return RLConfig(es=es, init=init, init_from=str(request.init), **options), _timed(net, request)
     config = RLConfig(es=es, init=request.init, **options)
     if config.init == "random":
         torch.manual_seed(config.seed)
-    return config, GRNN()
+    return config, GRNN(GRNNConfig(period=request.period))
+
+
+def _timed(net: GRNN, request: EvolutionRequest) -> GRNN:
+    """The starting net with the requested period: a static one gains zero phase weights."""
+    if request.period is None or net.config.period == request.period:
+        return net
+    if net.config.timed:
+        raise RunError(request.init, f"a timed rule of period {net.config.period} cannot be retrained with "
+                                     f"period {request.period}; start from a static rule or keep its period")
+    try:
+        return with_period(net, request.period)
+    except ValueError as err:
+        raise RunError(None, f"period: {err}") from None
 
 
 def evolution(request: EvolutionRequest, progress: Progress | None = None) -> RunResult:
@@ -321,6 +345,9 @@ def evolution(request: EvolutionRequest, progress: Progress | None = None) -> Ru
         _unchanged(checkpoint, given, {"seed": config.seed, "horizon": config.horizon,
                                        "population": config.es.population, "lr": config.es.lr,
                                        "scenarios_per_iteration": config.scenarios_per_iteration})
+        if request.period is not None and request.period != architecture.period:
+            raise RunError(checkpoint, f"the run was started with period {architecture.period}; resume without "
+                                       "--period")
         if request.iterations is not None:
             config = replace(config, iterations=request.iterations)
         net = GRNN(architecture)

@@ -45,7 +45,9 @@ def pass_through_fit(net: GRNN, scenarios: Sequence[Scenario], steps: int, seed:
             with torch.no_grad():
                 v_bar = world.graph.sp(pos, goal, world.v_max)
             hidden = net.hidden_states(world.grid)
-            v = follow_rule(net, hidden, world.grid, pos, v_bar, v_max=world.v_max)
+            # A timed net passes v̄ through at every phase: steps drawn over one cycle.
+            step = torch.randint(net.config.period, (n,), generator=gen) if net.config.timed else None
+            v = follow_rule(net, hidden, world.grid, pos, v_bar, v_max=world.v_max, step=step)
             errors.append(((v - v_bar.to(hidden.dtype)) ** 2).sum(-1) / world.v_max ** 2)
         loss = torch.cat(errors).mean()
         optimizer.zero_grad(set_to_none=True)

@@ -75,6 +75,12 @@ def add_parsers(sub) -> None:
                         "an earlier ES run's weights (e.g. models/rl) stay pure RL; weights an expert taught "
                         "(IL, or ES from IL) make the labelled rl-es-from-il variant")
     p.add_argument("--horizon", type=positive, help="steps per rollout (default: the scenario's)")
+    p.add_argument("--curriculum", choices=["staged", "all"],
+                   help="staged: small maps first, then medium, then all sizes (default); all: every size from "
+                        "iteration 0 (for a run started from a trained rule)")
+    p.add_argument("--period", type=positive,
+                   help="train a timed rule whose phase input cycles every PERIOD steps (DESIGN §12); with "
+                        "--init a static model, iteration 0 answers exactly as that model")
     p.add_argument("--backend", choices=["inprocess", "ray"],
                    help="where the population is simulated (ray: pip install 'traffic-rules[ray]')")
     p.add_argument("--workers", type=positive, help="Ray workers (--backend ray)")

@@ -121,8 +121,8 @@ def agent_arrays(body: VelocitiesIn, settings: Settings) -> tuple[np.ndarray, ..
     return positions, goals, tentative, has_goal
 
 
-def stream_batch(message: dict, settings: Settings) -> tuple[np.ndarray, ...]:
-    """A WebSocket frame's batch, as :func:`agent_arrays`; every bad frame is a ServiceError.
+def stream_batch(message: dict, settings: Settings) -> tuple[tuple[np.ndarray, ...], float | None]:
+    """A WebSocket frame's batch, as :func:`agent_arrays`, and its ``time``; every bad frame is a ServiceError.
 
     Raises:
         Unsupported: a binary frame (the stream reads JSON text).
@@ -144,4 +144,4 @@ def stream_batch(message: dict, settings: Settings) -> tuple[np.ndarray, ...]:
         body = VelocitiesIn.model_validate(data)
     except ValidationError as err:
         raise Invalid([(format_loc(e["loc"]), e["msg"]) for e in err.errors()]) from None
-    return agent_arrays(body, settings)
+    return agent_arrays(body, settings), body.time

@@ -12,6 +12,15 @@ _IN = ConfigDict(extra="forbid", allow_inf_nan=False)
 Coord = float
 Vec2 = tuple[Coord, Coord]
 _BOUND = 1e6
+# A time, in simulation steps since the map's epoch (its upload): 1e12 steps of 0.2 s are 6,000
+# years, and float64 still holds every whole step there exactly (t mod P loses nothing).
+MAX_TIME = 1e12
+TIME_DOC = ("the moment of the query, in simulation steps since the map's epoch (its upload, MapOut.created); "
+            "a timed rule (its model's period set) answers at this phase. Omitted, a timed rule is read at the "
+            "service clock, (now − created) × steps_per_second (default 5 steps/s, a step of 0.2 s). "
+            "A static rule ignores it")
+# strict: a JSON string is refused, not parsed as a number; NaN and ±inf are refused by name.
+TimeIn = Annotated[float, Field(ge=0, le=MAX_TIME, strict=True, allow_inf_nan=False)]
 # An input coordinate: the bound is checked by pydantic's core, not by a Python validator per
 # agent (240 agents per request: a third of the request's validation time).
 CoordIn = Annotated[float, Field(ge=-_BOUND, le=_BOUND)]
@@ -95,6 +104,10 @@ class RulesOut(BaseModel):
     v_max: float = Field(description="the top speed the headings are scaled to, in blocks per step")
     headings: list[str] = Field(["E", "N", "W", "S"], description="the order of each block's velocities")
     blocks: list[BlockRule] = Field(description="one per free block")
+    time: float | None = Field(None, description="the step the rule was read at (the request's, else the "
+                                                 "service clock's for a timed rule); null: a static rule, no time")
+    period: int | None = Field(None, description="the timed rule's cycle, in steps (its phase is time mod "
+                                                 "period); null for a static rule")
 
 
 # Scenarios -------------------------------------------------------------------------------------
@@ -135,6 +148,7 @@ class VelocitiesIn(BaseModel):
         {"position": [2.5, 0.5], "goal": [3.5, 5.5]}, {"position": [0.5, 2.5], "tentative_velocity": [0.2, 0.0]}]}]})
 
     agents: list[AgentIn] = Field(description="the batch; answered in this order (at most max_agents_per_request)")
+    time: TimeIn | None = Field(None, examples=[120], description=TIME_DOC)
 
 
 AgentStatus = Literal["ok", "at_goal", "off_map", "in_obstacle", "unreachable"]
@@ -151,10 +165,15 @@ class VelocitiesOut(BaseModel):
         "goal is outside the map or not free, or no collision-free path leads there (SD = inf). Agents with a "
         "tentative velocity get only 'ok', 'off_map' or 'in_obstacle'"))
     rule: Literal["learned", "baseline"] = Field(description="the map's rule: 'learned' (its model) or 'baseline'")
+    time: float | None = Field(None, description="the step the rule answered at: the request's time, else the "
+                                                 "service clock's for a timed rule; null for a static rule "
+                                                 "asked without one")
+    period: int | None = Field(None, description="the timed rule's cycle, in steps (phase = time mod period); "
+                                                 "null for a static rule")
 
     model_config = ConfigDict(json_schema_extra={"examples": [
         {"velocities": [[0.0, 0.2], [0.19, 0.03], [0.0, 0.0]], "status": ["ok", "ok", "at_goal"],
-         "rule": "learned"}]})
+         "rule": "learned", "time": None, "period": None}]})
 
 
 # Simulations -----------------------------------------------------------------------------------
@@ -202,9 +221,11 @@ class ModelOut(BaseModel):
     meta: dict[str, Any] = Field(description="the model.json sidecar (agent radius in blocks, v_max in blocks per "
                                              "step); without the token, absolute server paths in it are shortened")
     created: float = Field(description="registration time, Unix seconds")
+    period: int | None = Field(None, description="a timed rule's cycle, in steps (meta.architecture.period); "
+                                                 "null for a static rule, the same at every time")
 
     model_config = ConfigDict(json_schema_extra={"examples": [{
-        "id": "il", "name": "il", "source": "shipped", "created": 1765750000.0,
+        "id": "il", "name": "il", "source": "shipped", "created": 1765750000.0, "period": None,
         "meta": {"architecture": {"k": 6, "aggregate": "concat", "hidden": 32}, "agent": {"radius": 0.3, "v_max": 0.2}}}]})
 
 

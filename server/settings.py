@@ -42,6 +42,8 @@ class Settings(BaseSettings):
             ``postgresql://user:password@host:port/db`` URL (libpq syntax) for several machines
             sharing one registry (they must share ``data_dir`` too: it holds the files).
         shipped_scenarios_dir: ``<dir>/<set>/*.json`` scenarios listed read-only at ``/scenarios``.
+        steps_per_second: the service clock's rate, for a timed rule asked without a time: the
+            step is ``(now − the map's upload) × steps_per_second``.
     """
 
     model_config = SettingsConfigDict(env_prefix="TRAFFIC_RULES_", extra="forbid", frozen=True)
@@ -90,6 +92,10 @@ class Settings(BaseSettings):
     job_poll_s: float = Field(0.5, gt=0)
     default_agent_radius: float = Field(0.3, gt=0, lt=1)
     default_agent_v_max: float = Field(0.2, gt=0, le=1)
+    # A step of 0.2 s: the agents' v_max of 0.2 blocks per step is then 1 block per second, the
+    # exports' defaults (1 m blocks, robots at 1 m/s; docs/DECISIONS.md). Set it to the fleet's own
+    # step where robots leave out the time and a timed rule should keep their pace.
+    steps_per_second: float = Field(5.0, gt=0, le=1e6)
 
     @field_validator("database")
     @classmethod

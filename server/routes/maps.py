@@ -3,7 +3,7 @@
 from fastapi import APIRouter, Depends, Query, Response
 
 from server.deps import Services, get_services, map_row, require_admin
-from server.schemas import BlockRule, MapDetail, MapIn, MapOut, RulesOut, errors
+from server.schemas import MAX_TIME, TIME_DOC, BlockRule, MapDetail, MapIn, MapOut, RulesOut, errors
 
 router = APIRouter(prefix="/maps", tags=["maps"])
 
@@ -52,10 +52,15 @@ def delete_map(map_id: str, services: Services = Depends(get_services)) -> Respo
 @router.get("/{map_id}/rules", responses=errors(404, 422))
 def get_rules(map_id: str, policy: str | None = Query(None, max_length=100, description=(
                   "whose rule: 'baseline' or a model id; default the map's own model (the expert has none)")),
+              time: float | None = Query(None, ge=0, le=MAX_TIME, allow_inf_nan=False, description=TIME_DOC),
               services: Services = Depends(get_services)) -> RulesOut:
-    """Per free block: its centre and the rule's velocity for v̄ = v_max·heading, headings E, N, W, S."""
-    m, model_id, centres, velocities = services.maps.rules(map_id, policy)
+    """Per free block: its centre and the rule's velocity for v̄ = v_max·heading, headings E, N, W, S.
+
+    A timed rule is drawn at ``time`` (the service clock's step when omitted); the answer says
+    the ``time`` and ``period`` it used. A static rule is the same at every time.
+    """
+    r = services.maps.rules(map_id, policy, time)
     blocks = [BlockRule(centre=tuple(c), velocities=[tuple(v) for v in vs])
-              for c, vs in zip(centres.tolist(), velocities.tolist())]
-    return RulesOut(map=m.id, model=model_id, rule="learned" if model_id else "baseline", v_max=m.world.v_max,
-                    blocks=blocks)
+              for c, vs in zip(r.centres.tolist(), r.velocities.tolist())]
+    return RulesOut(map=r.map.id, model=r.model_id, rule="learned" if r.model_id else "baseline",
+                    v_max=r.map.world.v_max, blocks=blocks, time=r.time, period=r.period)

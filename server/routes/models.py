@@ -18,7 +18,9 @@ def model_out(row: dict, public_root: Path | None = None) -> ModelOut:
     """The model; with ``public_root`` (callers without the token) its sidecar's absolute paths
     are made relative to that root (a job's model records where its training set lay)."""
     meta = row["meta"] if public_root is None else strip_server_paths(row["meta"], public_root)
-    return ModelOut(id=row["id"], name=row["name"], source=row["source"], meta=meta, created=row["created"])
+    period = (row["meta"].get("architecture") or {}).get("period")
+    return ModelOut(id=row["id"], name=row["name"], source=row["source"], meta=meta, created=row["created"],
+                    period=period)
 
 
 def _root(admin: bool, settings: Settings) -> Path | None:

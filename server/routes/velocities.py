@@ -27,6 +27,10 @@ def velocities(map_id: str, body: VelocitiesIn, request: Request) -> Response:
     step, the WebSocket ``/maps/{map_id}/stream`` answers the same batches on one connection.
     A 503 says the map, just uploaded or reloaded, is still being prepared for goal queries
     (about a second at 64×64); retry shortly (the Python client does).
+
+    ``time`` is the moment of the whole batch, in steps since the map's upload; a timed rule
+    answers at its phase (the service clock's step when omitted), a static one ignores it. The
+    answer gives the step used (``time``) and the rule's ``period``.
     """
     # The hot route of the service, kept lean: no sub-dependencies (with dependency_overrides set,
     # FastAPI re-analyses each one per request, and runs each sync one in the threadpool), and the
@@ -34,11 +38,14 @@ def velocities(map_id: str, body: VelocitiesIn, request: Request) -> Response:
     services = get_services(request)
     batch = agent_arrays(body, services.maps.settings)
     m = services.maps.loaded(map_id)
-    return Response(json.dumps(_answer(m, *services.maps.query(m, *batch))), media_type="application/json")
+    step = services.maps.step_of(m, body.time)
+    return Response(json.dumps(_answer(m, step, *services.maps.query(m, *batch, step))),
+                    media_type="application/json")
 
 
-def _answer(m: LoadedMap, v: np.ndarray, status: np.ndarray) -> dict:
-    return {"velocities": v.tolist(), "status": agents.names(status), "rule": m.rule}
+def _answer(m: LoadedMap, step: float | None, v: np.ndarray, status: np.ndarray) -> dict:
+    return {"velocities": v.tolist(), "status": agents.names(status), "rule": m.rule, "time": step,
+            "period": m.period}
 
 
 async def _send(websocket: WebSocket, message: dict) -> bool:
@@ -53,7 +60,8 @@ async def _send(websocket: WebSocket, message: dict) -> bool:
 @router.websocket("/{map_id}/stream")
 async def stream(websocket: WebSocket, map_id: str, services: Services = Depends(get_services),
                  settings: Settings = Depends(get_settings)) -> None:
-    """Each message ``{"agents": [...]}`` is answered, in order, with ``{"velocities", "status", "rule"}``.
+    """Each message ``{"agents": [...], "time"?}`` is answered, in order, with ``{"velocities", "status",
+    "rule", "time", "period"}`` (``time`` as for ``POST /maps/{map_id}/velocities``: each message is one moment).
 
     Any bad frame (binary, too large, not JSON, nested too deeply, wrong schema, too many agents)
     is answered with ``{"error": status, "detail": ...}`` and the stream goes on; an unknown map
@@ -70,8 +78,9 @@ async def stream(websocket: WebSocket, map_id: str, services: Services = Depends
         if message["type"] == "websocket.disconnect":
             return
         try:
-            arrays = stream_batch(message, settings)
-            reply = _answer(m, *await run_in_threadpool(services.maps.query, m, *arrays))
+            arrays, time = stream_batch(message, settings)
+            step = services.maps.step_of(m, time)
+            reply = _answer(m, step, *await run_in_threadpool(services.maps.query, m, *arrays, step))
         except ServiceError as err:
             reply = {"error": err.status, **err.body()}
         if not await _send(websocket, reply):

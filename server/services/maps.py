@@ -14,6 +14,10 @@ it, at most ``route_wait_s`` (503 beyond, and at once when ``_MAX_WAITING`` quer
 
 Without a learned model (none registered) the rule is the baseline: ``v = clamp(v̄)``; every
 response says which rule answered (``"rule": "baseline"``).
+
+A timed rule (DESIGN §12) answers at a step since the map's epoch, its upload (the row's
+``created``): the request's ``time``, else the service clock, ``(now − epoch) × steps_per_second``
+(:meth:`MapService.step_of`). A static rule ignores the step.
 """
 
 from __future__ import annotations
@@ -25,6 +29,7 @@ import time
 from collections import OrderedDict
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 import torch
@@ -50,6 +55,7 @@ class LoadedMap:
 
     ``policy`` is the map's learned rule, None where the map has no model (the baseline answers).
     ``router`` is SP for any goal, being built in the background (``MapService._prepare``).
+    ``epoch`` is the upload time (Unix seconds): step 0 of a timed rule's clock.
     """
 
     id: str
@@ -58,10 +64,27 @@ class LoadedMap:
     policy: LearnedPolicy | None
     model_id: str | None
     router: Future
+    epoch: float
 
     @property
     def rule(self) -> str:
         return "baseline" if self.policy is None else "learned"
+
+    @property
+    def period(self) -> int | None:
+        """The timed rule's cycle in steps; None for a static rule or the baseline."""
+        return None if self.policy is None else self.policy.net.config.period
+
+
+class Rules(NamedTuple):
+    """A rule read as a field (:meth:`MapService.rules`): centres [B, 2], velocities [B, 4, 2]."""
+
+    map: LoadedMap
+    model_id: str | None
+    centres: np.ndarray
+    velocities: np.ndarray
+    time: float | None
+    period: int | None
 
 
 def _world(spec, radius: float, v_max: float) -> World:
@@ -129,7 +152,8 @@ class MapService:
         except BaseException:
             self.store.remove_dir(self.store.map_dir(map_id))  # no half-made map: no row, so no files
             raise
-        self._remember(LoadedMap(map_id, spec, world, policy, model_id, self._prepare.submit(world.graph.pair_router)))
+        self._remember(LoadedMap(map_id, spec, world, policy, model_id, self._prepare.submit(world.graph.pair_router),
+                                 row["created"]))
         return row
 
     def _check_agent(self, spec: Scenario, model_id: str) -> None:
@@ -191,7 +215,8 @@ class MapService:
         if row["model_id"]:
             hidden = torch.from_numpy(self.store.read_hidden(map_id))
             policy = LearnedPolicy(world, self.models.net(row["model_id"]), hidden=hidden)
-        loaded = LoadedMap(map_id, spec, world, policy, row["model_id"], self._prepare.submit(world.graph.pair_router))
+        loaded = LoadedMap(map_id, spec, world, policy, row["model_id"], self._prepare.submit(world.graph.pair_router),
+                           row["created"])
         self._remember(loaded)
         return loaded
 
@@ -219,25 +244,45 @@ class MapService:
 
     # Queries ----------------------------------------------------------------------------------
 
+    def clock_step(self, m: LoadedMap) -> float:
+        """The service clock in steps of map ``m``: ``(now − epoch) × steps_per_second``.
+
+        Never below 0: the nodes sharing a registry may disagree on the time by a little.
+        """
+        return max(0.0, (now() - m.epoch) * self.settings.steps_per_second)
+
+    def step_of(self, m: LoadedMap, time: float | None, policy: LearnedPolicy | None = None) -> float | None:
+        """The step a request is answered at: its ``time``, else the clock's for a timed rule.
+
+        ``policy`` is the rule asked (default the map's own). None means no time: a static rule
+        asked without one, which reads no clock (the velocity route's hot path).
+        """
+        if time is not None:
+            return float(time)
+        policy = m.policy if policy is None else policy
+        return self.clock_step(m) if policy is not None and policy.timed else None
+
     @staticmethod
     def _rule(m: LoadedMap, positions: torch.Tensor, v_bar: torch.Tensor,
-              block: torch.Tensor | None = None) -> torch.Tensor:
+              block: torch.Tensor | None = None, step: float | None = None) -> torch.Tensor:
         """The map's learned rule, or ``clamp(v̄)`` for the baseline. Shapes: [..., 2] -> [..., 2] float64."""
         if m.policy is None:
             return clamp_speed(v_bar, m.world.v_max)
-        return m.policy.rule(positions, v_bar, block)
+        return m.policy.rule(positions, v_bar, block, step=step)
 
-    def rules(self, map_id: str, policy: str | None = None) -> tuple[LoadedMap, str | None, np.ndarray, np.ndarray]:
+    def rules(self, map_id: str, policy: str | None = None, time: float | None = None) -> Rules:
         """Rule response per block to the four unit headings at the block centre.
 
         Args:
             policy: whose rule: None for the map's own (its model, else the baseline),
                 ``baseline`` (``clamp(v̄)``) or a registered model id (its hidden states are
                 computed for this map on the fly, as at upload). The expert has no such field.
+            time: the step to read a timed rule at (:meth:`step_of`); a static rule ignores it.
 
         Returns:
-            (the loaded map, the model id answering or None for the baseline, centres [B, 2],
-            velocities [B, 4, 2]) for headings E, N, W, S.
+            :class:`Rules`: the loaded map, the model id answering or None for the baseline,
+            centres [B, 2], velocities [B, 4, 2] for headings E, N, W, S, the step used and the
+            rule's period (None: static).
 
         Raises:
             Invalid: ``expert``, an unknown policy, or a model trained for other agents.
@@ -257,11 +302,13 @@ class MapService:
                 self._check_agent(m.spec, policy)
             # A loaded map is never mutated (goals are not registered), so no lock is needed.
             learned, model_id = LearnedPolicy(m.world, self.models.net(policy)), policy
-        centres, v = heading_responses(m.world, learned)
-        return m, model_id, centres.numpy(), v.numpy()
+        step = self.step_of(m, time, learned)
+        centres, v = heading_responses(m.world, learned, step=step)
+        period = None if learned is None else learned.net.config.period
+        return Rules(m, model_id, centres.numpy(), v.numpy(), step, period)
 
     def query(self, m: LoadedMap, positions: np.ndarray, goals: np.ndarray, tentative: np.ndarray,
-              has_goal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+              has_goal: np.ndarray, step: float | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Velocities and statuses of a batch of agents, all at once (``server.services.agents``).
 
         Only ``ok`` agents reach SP and the rule; every other agent gets ``[0, 0]``. Goals are not
@@ -270,10 +317,14 @@ class MapService:
         Args:
             positions: [N, 2]; goals, tentative: [N, 2] (rows of the other form are ignored);
             has_goal: [N] bool, True where the agent gave a goal (v̄ = SP(x, g)), else its v̄.
+            step: the moment of the whole batch (:meth:`step_of`); a timed rule without one is
+                read at the service clock.
 
         Returns:
             (velocities [N, 2] float64, status codes [N] int64, indices into ``agents.STATUSES``).
         """
+        if step is None and m.period is not None:
+            step = self.clock_step(m)
         status = agents.position_status(m.world, positions, goals, has_goal)
         out = np.zeros((len(positions), 2), dtype=np.float64)
         ask = np.flatnonzero((status == agents.OK) & has_goal)
@@ -288,10 +339,10 @@ class MapService:
             v_all = clamp_speed(torch.from_numpy(tentative[moving]), m.world.v_max)
             if len(ask):
                 v_all[np.isin(moving, ask)] = v_bar[~stuck]
-            out[moving] = self._rule(m, torch.from_numpy(positions[moving]), v_all).numpy()
+            out[moving] = self._rule(m, torch.from_numpy(positions[moving]), v_all, step=step).numpy()
         return out, status
 
     def velocities(self, m: LoadedMap, positions: np.ndarray, goals: np.ndarray, tentative: np.ndarray,
-                   has_goal: np.ndarray) -> np.ndarray:
+                   has_goal: np.ndarray, step: float | None = None) -> np.ndarray:
         """The velocities of :meth:`query` alone. Shapes: as there -> [N, 2] float64."""
-        return self.query(m, positions, goals, tentative, has_goal)[0]
+        return self.query(m, positions, goals, tentative, has_goal, step)[0]

@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 
 from model import SIDECAR_FILE
+from model.grnn import MAX_PERIOD
 from server.errors import Invalid
 from server.settings import Settings
 
@@ -59,6 +60,11 @@ def check_sidecar(blob: bytes, settings: Settings) -> None:
             value = arch.get(key)
             if _number(value) and not 1 <= value <= bound:
                 refuse(f"architecture.{key} = {value!r} is outside [1, {bound}]")
+        # The phase input costs nothing per step; the bound is the loader's (model.grnn), said here
+        # with the field's name and value like the others.
+        period = arch.get("period")
+        if _number(period) and not 2 <= period <= MAX_PERIOD:
+            refuse(f"architecture.period = {period!r} is outside [2, {MAX_PERIOD}] steps (a timed rule's cycle)")
     if isinstance(agent, dict):
         # The bounds of a scenario's agent (sim.maps.AgentParams), in blocks and blocks per step.
         radius, v_max = agent.get("radius"), agent.get("v_max")

@@ -71,7 +71,9 @@ def test_every_field_is_described_and_lengths_and_speeds_carry_units(schema):
              ("RulesOut", "v_max"): "blocks per step", ("BlockRule", "centre"): "blocks",
              ("BlockRule", "velocities"): "blocks per step", ("TrajectoryOut", "positions"): "blocks",
              ("SimulationIn", "steps"): "steps", ("MapOut", "hidden_state_ms"): "milliseconds",
-             ("SimulationOut", "wall_s"): "seconds"}
+             ("SimulationOut", "wall_s"): "seconds", ("VelocitiesIn", "time"): "steps",
+             ("VelocitiesOut", "time"): "step", ("VelocitiesOut", "period"): "steps", ("RulesOut", "time"): "step",
+             ("RulesOut", "period"): "steps", ("ModelOut", "period"): "steps"}
     for (name, field), unit in units.items():
         assert unit in components[name]["properties"][field]["description"], (name, field)
 

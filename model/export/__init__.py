@@ -8,11 +8,11 @@ policy that drives on an exported graph, for the round trip that checks an expor
 """
 
 from model.export.field import DIRECTED, FREE, KIND_NAMES, SLOW, TWO_WAY, RuleField, Thresholds, classify, read_rule
-from model.export.files import FORMATS, ExportOptions, export, rule_on, zipped
+from model.export.files import FORMATS, ExportOptions, TimeNeeded, export, rule_on, zipped
 from model.export.follow import GraphFollower
 from model.export.graph import BlockGraph, block_graph
 
 __all__ = [
     "DIRECTED", "FORMATS", "FREE", "KIND_NAMES", "SLOW", "TWO_WAY", "BlockGraph", "ExportOptions", "GraphFollower",
-    "RuleField", "Thresholds", "block_graph", "classify", "export", "read_rule", "rule_on", "zipped",
+    "RuleField", "Thresholds", "TimeNeeded", "block_graph", "classify", "export", "read_rule", "rule_on", "zipped",
 ]

@@ -23,6 +23,7 @@ in this order (thresholds in :class:`Thresholds`, named and documented there):
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, fields
 
@@ -87,6 +88,8 @@ class RuleField:
         passes: [B, 4] ``v(d_k) · d_k``: how much of a move along heading k the rule lets through.
         thresholds: what the classes were cut at.
         rule: which rule this is (a model label or ``baseline``).
+        step: for a timed rule, the step its field was read at (a snapshot of one phase).
+        period: a timed rule's cycle in steps; None (and ``step`` None) for a static rule.
     """
 
     world: World
@@ -102,6 +105,8 @@ class RuleField:
     passes: np.ndarray
     thresholds: Thresholds
     rule: str
+    step: float | None = None
+    period: int | None = None
 
     def counts(self) -> dict[str, int]:
         """Blocks per class, by name."""
@@ -162,7 +167,18 @@ def classify(world: World, responses: np.ndarray, thresholds: Thresholds = Thres
 
 
 def read_rule(world: World, policy: LearnedPolicy | None, thresholds: Thresholds = Thresholds(),
-              rule: str | None = None) -> RuleField:
-    """:func:`classify` the rule's :func:`~model.heading_responses` on ``world`` (None: the baseline)."""
-    _centres, v = heading_responses(world, policy)
-    return classify(world, v.numpy(), thresholds, rule or ("baseline" if policy is None else "learned"))
+              rule: str | None = None, step: float | None = None) -> RuleField:
+    """:func:`classify` the rule's :func:`~model.heading_responses` on ``world`` (None: the baseline).
+
+    A timed rule has no one field: it is read at ``step`` (required), and the field records the
+    step and the period; a static rule ignores ``step``.
+
+    Raises:
+        ValueError: a timed rule without ``step``.
+    """
+    timed = policy is not None and policy.timed
+    _centres, v = heading_responses(world, policy, step=step if timed else None)
+    field = classify(world, v.numpy(), thresholds, rule or ("baseline" if policy is None else "learned"))
+    if not timed:
+        return field
+    return dataclasses.replace(field, step=float(step), period=policy.net.config.period)

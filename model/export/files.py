@@ -3,7 +3,8 @@
 The CLI writes them into a folder and the service zips the same bytes, so the two agree byte for
 byte given the same options (the VDA 5050 message carries its ``timestamp``: pass one to compare).
 Every format also writes ``summary.json``: the rule, the thresholds, blocks per class and how many
-graph moves had to be put back against the rule (:mod:`model.export.graph`).
+graph moves had to be put back against the rule (:mod:`model.export.graph`); for a timed rule,
+whose field changes over its cycle, also the ``time`` (step) it is a snapshot of and its ``period``.
 """
 
 from __future__ import annotations
@@ -80,6 +81,8 @@ def export(field: RuleField, fmt: str, options: ExportOptions = ExportOptions())
     summary = {"format": fmt, "map": field.world.spec.name, "rule": field.rule, "blocks": field.counts(),
                "moves": int(len(graph.src)), "moves_against_rule": int(graph.repaired.sum()),
                "thresholds": asdict(field.thresholds), "block_size": o.block_size, "max_speed": o.max_speed}
+    if field.period is not None:  # static summaries stay byte for byte as before timed rules
+        summary |= {"time": field.step, "period": field.period}
     out["summary.json"] = (json.dumps(summary, indent=1) + "\n").encode()
     return out
 
@@ -94,14 +97,20 @@ def zipped(files: dict[str, bytes]) -> bytes:
     return buffer.getvalue()
 
 
-def rule_on(spec, target: str, thresholds: Thresholds = Thresholds()) -> RuleField:
+class TimeNeeded(PolicyError):
+    """A timed rule was to be exported without the step to snapshot its field at."""
+
+
+def rule_on(spec, target: str, thresholds: Thresholds = Thresholds(), step: float | None = None) -> RuleField:
     """The rule ``target`` (``baseline`` or a model directory) read on a map or scenario.
 
     A scenario brings its agents; a plain map takes the radius and speed the model was trained
-    for (the baseline: 0.3 and 0.2, the service's defaults).
+    for (the baseline: 0.3 and 0.2, the service's defaults). A timed model is read at ``step``
+    (its field at that time); a static one ignores it.
 
     Raises:
-        PolicyError: ``target`` is no model directory, or its weights are refused.
+        PolicyError: ``target`` is no model directory, or its weights are refused;
+            :class:`TimeNeeded` for a timed model without ``step``.
     """
     def world_for(radius: float, v_max: float) -> World:
         return World.for_scenario(spec) if isinstance(spec, Scenario) else World.build(spec, radius, v_max)
@@ -115,5 +124,8 @@ def rule_on(spec, target: str, thresholds: Thresholds = Thresholds()) -> RuleFie
         net, meta = load(target)
     except WeightsError as err:
         raise PolicyError(str(err)) from None
+    if net.config.timed and step is None:
+        raise TimeNeeded(f"{target} is a timed rule (period {net.config.period} steps): its field changes over "
+                         "the cycle, so give the time (a step) to export it at")
     world = world_for(meta.radius, meta.v_max)
-    return read_rule(world, LearnedPolicy(world, net), thresholds, rule=Path(target).name)
+    return read_rule(world, LearnedPolicy(world, net), thresholds, rule=Path(target).name, step=step)

@@ -17,13 +17,22 @@ def _positive_float(value: str) -> float:
     return x
 
 
+def _time(value: str) -> float:
+    x = float(value)
+    if not 0 <= x <= 1e12:  # NaN fails too
+        raise argparse.ArgumentTypeError(f"must be a step in [0, 1e12], got {value}")
+    return x
+
+
 def cmd_export(args: argparse.Namespace) -> int:
     from model import PolicyError
-    from model.export import ExportOptions, export, rule_on
+    from model.export import ExportOptions, TimeNeeded, export, rule_on
 
     spec = spec_or_exit(args.path)
     try:
-        field = rule_on(spec, args.model)
+        field = rule_on(spec, args.model, step=args.time)
+    except TimeNeeded as err:
+        raise argparse.ArgumentTypeError(f"{err}: --time STEP") from None
     except PolicyError as err:
         raise argparse.ArgumentTypeError(str(err)) from None
     options = ExportOptions(block_size=args.block_size, max_speed=args.max_speed, map_id=args.fleet_map_id)
@@ -33,7 +42,8 @@ def cmd_export(args: argparse.Namespace) -> int:
     for name, data in sorted(files.items()):
         (out / name).write_bytes(data)
     counts = ", ".join(f"{n} {k.replace('_', '-')}" for k, n in field.counts().items())
-    print(f"{spec.name} with {field.rule}: {field.world.grid.count} blocks ({counts}) -> {args.format}: "
+    at = "" if field.period is None else f" at step {field.step:g} (phase {field.step % field.period:g}/{field.period})"
+    print(f"{spec.name} with {field.rule}{at}: {field.world.grid.count} blocks ({counts}) -> {args.format}: "
           f"{', '.join(sorted(files))} in {out}")
     return 0
 
@@ -48,4 +58,7 @@ def add_parsers(sub) -> None:
     p.add_argument("--max-speed", type=_positive_float, default=1.0,
                    help="the robots' full speed in m/s, for absolute speed limits (default 1)")
     p.add_argument("--fleet-map-id", help="the fleet's id of the map (VDA 5050 mapId; default the map's name)")
+    p.add_argument("--time", type=_time, metavar="STEP",
+                   help="a timed model's step to export its field at (required for a timed model; a static one "
+                        "ignores it)")
     p.set_defaults(run=cmd_export)

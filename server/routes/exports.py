@@ -2,7 +2,8 @@
 
 The answer is always a zip of the files ``traffic-rules export`` writes (``model.export``), byte for
 byte the same for the same options; the VDA 5050 message's ``timestamp`` is the request's time
-unless one is given.
+unless one is given. A timed rule has no single field: it is exported at the ``time`` given (a
+snapshot of that phase, said in ``summary.json``), and refused with a 422 naming ``time`` without one.
 """
 
 from typing import Literal
@@ -11,7 +12,8 @@ from fastapi import APIRouter, Depends, Query, Response
 
 from model.export import FORMATS, ExportOptions, export, read_rule, zipped
 from server.deps import loaded_map
-from server.schemas import ErrorOut
+from server.errors import Invalid
+from server.schemas import MAX_TIME, ErrorOut
 from server.services.maps import LoadedMap
 
 router = APIRouter(prefix="/maps", tags=["exports"])
@@ -27,9 +29,16 @@ def get_export(m: LoadedMap = Depends(loaded_map),
                fleet_map_id: str | None = Query(None, max_length=200,
                                                 description="VDA 5050 mapId (default the map's name)"),
                timestamp: str | None = Query(None, max_length=40,
-                                             pattern=r"^\d{4}-\d\d-\d\dT\d\d:\d\d:\d\d(\.\d+)?Z$")) -> Response:
+                                             pattern=r"^\d{4}-\d\d-\d\dT\d\d:\d\d:\d\d(\.\d+)?Z$"),
+               time: float | None = Query(None, ge=0, le=MAX_TIME, allow_inf_nan=False, description=(
+                   "a timed rule's step (since the map's upload) to export its field at; required for a "
+                   "timed rule, ignored by a static one"))) -> Response:
     """The map's rule (its model's, or the baseline's) exported; see docs/EXPORTS.md."""
-    field = read_rule(m.world, m.policy, rule=m.model_id or "baseline")  # a loaded map is never mutated
+    if m.period is not None and time is None:
+        # Not the service clock: an export is a file a site installs, so the phase it holds is chosen.
+        raise Invalid([("time", f"the map's rule is timed (period {m.period} steps) and has no single field: "
+                                "give time, the step to export its field at")])
+    field = read_rule(m.world, m.policy, rule=m.model_id or "baseline", step=time)  # a loaded map is never mutated
     options = ExportOptions(block_size=block_size, max_speed=max_speed, map_id=fleet_map_id, timestamp=timestamp)
     body = zipped(export(field, format, options))
     name = f"{m.spec.name}-{format}.zip".replace('"', "")

@@ -5,6 +5,7 @@
     with Client("http://127.0.0.1:8000") as service:          # token: $TRAFFIC_RULES_API_TOKEN
         m = service.upload_map(spec, model="il")             # admin: blocks and hidden states, once
         answer = service.velocities(m.id, positions, goals)  # [N, 2] blocks per step + status per agent
+        answer = service.velocities(m.id, positions, goals, time=step)  # a timed rule, at the robot's step
         with service.stream(m.id) as stream:                 # one connection for a query every step
             answer = stream.query(positions, goals)
 
@@ -99,11 +100,15 @@ class Velocities:
         velocities: [N, 2] float64, blocks per step; ``[0, 0]`` where the status is not ``ok``.
         status: N of ``ok``, ``at_goal``, ``off_map``, ``in_obstacle``, ``unreachable``.
         rule: ``learned`` or ``baseline``.
+        time: the step the rule answered at (None: a static rule asked without one).
+        period: a timed rule's cycle in steps; None for a static rule.
     """
 
     velocities: np.ndarray
     status: list[str]
     rule: str
+    time: float | None = None
+    period: int | None = None
 
     @property
     def ok(self) -> np.ndarray:
@@ -113,14 +118,16 @@ class Velocities:
     @classmethod
     def from_json(cls, data: dict) -> Velocities:
         v = np.asarray(data["velocities"], dtype=np.float64).reshape(-1, 2)
-        return cls(velocities=v, status=list(data["status"]), rule=data["rule"])
+        return cls(velocities=v, status=list(data["status"]), rule=data["rule"], time=data.get("time"),
+                   period=data.get("period"))
 
 
-def agents_body(positions, goals=None, tentative=None) -> dict:
+def agents_body(positions, goals=None, tentative=None, time: float | None = None) -> dict:
     """``{"agents": [...]}`` for agents with goals (SP + rule) or tentative velocities (rule only).
 
     Shapes: positions [N, 2] blocks; goals [N, 2] blocks or tentative [N, 2] blocks per step
     (exactly one of the two; a NaN row of ``goals`` means "use ``tentative`` for this agent").
+    ``time``: the batch's moment in steps since the map's upload (a timed rule; else the service clock).
     """
     positions = np.asarray(positions, dtype=np.float64).reshape(-1, 2)
     if goals is None and tentative is None:
@@ -134,9 +141,10 @@ def agents_body(positions, goals=None, tentative=None) -> dict:
         raise ValueError(f"agent {int(np.argmin(has_goal))} has neither a goal nor a tentative velocity")
     goal_rows = goals.tolist() if goals is not None else None
     tentative_rows = tentative.tolist() if tentative is not None else None
-    return {"agents": [{"position": p, "goal": goal_rows[i]} if has_goal[i] else
+    body = {"agents": [{"position": p, "goal": goal_rows[i]} if has_goal[i] else
                        {"position": p, "tentative_velocity": tentative_rows[i]}
                        for i, p in enumerate(positions.tolist())]}
+    return body if time is None else body | {"time": float(time)}
 
 
 _MAPS = TypeAdapter(list[MapOut])
@@ -236,9 +244,10 @@ class Client:
         """``GET /maps/{id}``: the stored map with its validated JSON under ``.map``."""
         return MapDetail.model_validate(self.request("GET", f"/maps/{_q(map_id)}"))
 
-    def rules(self, map_id: str) -> RulesOut:
-        """``GET /maps/{id}/rules``: the rule's velocity per free block for headings E, N, W, S."""
-        return RulesOut.model_validate(self.request("GET", f"/maps/{_q(map_id)}/rules"))
+    def rules(self, map_id: str, time: float | None = None, policy: str | None = None) -> RulesOut:
+        """``GET /maps/{id}/rules``: the rule's velocity per free block for headings E, N, W, S (at ``time``)."""
+        query = urllib.parse.urlencode({k: v for k, v in (("time", time), ("policy", policy)) if v is not None})
+        return RulesOut.model_validate(self.request("GET", f"/maps/{_q(map_id)}/rules{'?' if query else ''}{query}"))
 
     # Maps and queries -------------------------------------------------------------------------------
 
@@ -250,12 +259,12 @@ class Client:
         """``DELETE /maps/{id}`` (admin)."""
         self.request("DELETE", f"/maps/{_q(map_id)}")
 
-    def velocities(self, map_id: str, positions, goals=None, tentative=None) -> Velocities:
+    def velocities(self, map_id: str, positions, goals=None, tentative=None, time: float | None = None) -> Velocities:
         """``POST /maps/{id}/velocities``: the rule's velocity for each agent (see :func:`agents_body`).
 
         Shapes: positions, goals, tentative [N, 2] -> Velocities with velocities [N, 2].
         """
-        body = agents_body(positions, goals, tentative)
+        body = agents_body(positions, goals, tentative, time)
         return Velocities.from_json(self.request("POST", f"/maps/{_q(map_id)}/velocities", body, idempotent=True))
 
     def simulate(self, map_id: str, policy: str = "baseline", runs: int = 1, seed: int = 0,
@@ -350,9 +359,9 @@ class VelocityStream:
             self._ws.close()
             self._ws = None
 
-    def query(self, positions, goals=None, tentative=None) -> Velocities:
-        """One batch, as :meth:`Client.velocities`. Shapes: [N, 2] -> Velocities of [N, 2]."""
-        return self.send(agents_body(positions, goals, tentative))
+    def query(self, positions, goals=None, tentative=None, time: float | None = None) -> Velocities:
+        """One batch, as :meth:`Client.velocities` (at ``time``). Shapes: [N, 2] -> Velocities of [N, 2]."""
+        return self.send(agents_body(positions, goals, tentative, time))
 
     def send(self, message: dict) -> Velocities:
         """One raw ``VelocitiesIn`` message; its answer."""

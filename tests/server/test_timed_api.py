@@ -213,3 +213,31 @@ def test_a_sidecar_period_out_of_bounds_is_refused_by_name(client, tmp_path, per
     r = client.post("/models", files=files, headers=ADMIN)
     assert r.status_code == 422, r.text
     assert "architecture.period" in r.json()["detail"][0]["msg"]
+
+
+# The typed client ------------------------------------------------------------------------------
+
+def test_the_client_sends_the_time_on_velocities_rules_and_the_stream(tmp_path):
+    from server.client import Client, Retry
+    from tests.server.test_api import TOKEN
+    from tests.support import service_in_thread
+
+    positions = [a["position"] for a in AGENTS]
+    tentative = [a["tentative_velocity"] for a in AGENTS]
+    with service_in_thread(timed_settings(tmp_path)) as url:
+        service = Client(url, token=TOKEN, retry=Retry(attempts=1))
+        m = service.upload_map(PLUS, model="timed")
+        a = service.velocities(m.id, positions, tentative=tentative, time=0)
+        b = service.velocities(m.id, positions, tentative=tentative, time=PERIOD // 2)
+        assert (a.time, a.period, b.time) == (0, PERIOD, PERIOD // 2)
+        assert np.abs(a.velocities - b.velocities).max() > 1e-2
+        with service.stream(m.id) as stream:
+            again = stream.query(positions, tentative=tentative, time=PERIOD // 2)
+        assert again.time == PERIOD // 2 and np.allclose(again.velocities, b.velocities, atol=1e-9)
+        r0, r1 = service.rules(m.id, time=0), service.rules(m.id, time=PERIOD // 2)
+        assert (r0.time, r0.period) == (0, PERIOD) and r0.blocks != r1.blocks
+        assert service.rules(m.id, time=5, policy="tiny").period is None
+        static = service.upload_map(PLUS, model="tiny")
+        plain = service.velocities(static.id, positions, tentative=tentative)
+        assert (plain.time, plain.period) == (None, None)
+        assert {x.id: x.period for x in service.models()} == {"tiny": None, "timed": PERIOD}

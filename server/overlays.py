@@ -108,8 +108,9 @@ class Overlays:
 
 
 
-def readout(episode: Episode, policy: str) -> str:
-    """Markdown table: step, alive, delivered, stuck, collisions, R_0 and R_∞ of the episode so far."""
+def readout(episode: Episode, policy: str, period: int | None = None) -> str:
+    """Markdown table: step, alive, delivered, stuck, collisions, R_0 and R_∞ of the episode so far;
+    the phase of a timed rule (``period`` in steps) too."""
     e = episode
     result = e.result()
     m = result.metrics[0]
@@ -119,6 +120,7 @@ def readout(episode: Episode, policy: str) -> str:
         return f"{float(soft_min(torch.from_numpy(f), alpha)):.3f}" if len(f) else "–"
 
     rows = [("step", f"{e.t} / {e.scenario.horizon}"), ("policy", policy),
+            *([("phase", f"{e.t % period} / {period}")] if period else []),
             ("alive", int(e.alive.sum())), ("delivered", m.delivered), ("stuck", m.stuck),
             ("collisions", m.collisions),
             ("R₀, R∞ so far", f"{r(result.agent_f[0], 0.0)}, {r(result.agent_f[0], np.inf)} "

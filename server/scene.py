@@ -46,23 +46,60 @@ def grid_segments(width: int, height: int, z: float = 0.0) -> np.ndarray:
     return np.concatenate([seg, np.full(seg.shape[:2] + (1,), z, dtype=np.float32)], -1)
 
 
-def rule_arrows(policy, world: World, goal_id: int, length: float = 0.8, z: float = 0.03) -> np.ndarray:
-    """Arrows per free block: the policy's velocity at the block centre toward one goal.
+def policy_period(policy) -> int | None:
+    """A timed policy's cycle in steps (its net's, or what a service said); None for a static one."""
+    if not getattr(policy, "timed", False):
+        return None
+    net = getattr(policy, "net", None)
+    return net.config.period if net is not None else getattr(policy, "period", None)
+
+
+def rule_arrows(policy, world: World, goal_id: int, length: float = 0.8, z: float = 0.03,
+                step: int = 0) -> np.ndarray:
+    """Arrows per free block: the policy's velocity at the block centre toward one goal (at ``step``).
 
     An arrow of ``length`` blocks is a velocity of ``v_max``; blocks where the policy answers
-    (near) zero, e.g. the goal's own block, get none.
+    (near) zero, e.g. the goal's own block, get none. A ``timed`` policy is asked at ``step``.
 
     Shapes:
         -> [A, 2, 3] float32 (start, end), A ≤ free blocks
     """
     centres = torch.tensor(world.grid.centres, dtype=torch.float64)
+    goals = torch.full((len(centres),), int(goal_id), dtype=torch.long)
     with torch.inference_mode():
-        v = policy(centres, torch.full((len(centres),), int(goal_id), dtype=torch.long))
+        v = policy(centres, goals, step=step) if getattr(policy, "timed", False) else policy(centres, goals)
     v = (v.numpy() / world.v_max) * length
     keep = np.linalg.norm(v, axis=-1) > 1e-3 * length
     c, v = centres.numpy()[keep], v[keep]
     ends = np.stack([c - v / 2, c + v / 2], 1)
     return np.concatenate([ends, np.full(ends.shape[:2] + (1,), z)], -1).astype(np.float32)
+
+
+class ArrowCache:
+    """Rule arrows of one policy and goal, per phase: a timed rule's field repeats every period,
+    so a playing viewer computes each phase once (a static rule has one entry).
+
+    Args:
+        size: the most phases kept (a long period is recomputed past it rather than held).
+    """
+
+    def __init__(self, size: int = 1024):
+        self.size = size
+        self._of: tuple = (None, None, None)  # the policy, world and goal the points are of
+        self._points: dict[int | None, np.ndarray] = {}
+
+    def get(self, policy, world: World, goal_id: int, step: int) -> np.ndarray:
+        """:func:`rule_arrows` at ``step``. Shapes: -> [A, 2, 3] float32."""
+        old_policy, old_world, old_goal = self._of
+        if not (policy is old_policy and world is old_world and int(goal_id) == old_goal):
+            self._of, self._points = (policy, world, int(goal_id)), {}
+        period = policy_period(policy)
+        phase = None if period is None else int(step) % period
+        if phase not in self._points:
+            if len(self._points) >= self.size:
+                self._points.clear()
+            self._points[phase] = rule_arrows(policy, world, goal_id, step=int(step))
+        return self._points[phase]
 
 
 def fit_camera(width: float, height: float, aspect: float = 1.6, free: float = 0.7,

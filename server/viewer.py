@@ -15,7 +15,8 @@ connected browser and the initial camera of those that connect later.
 
 Rule arrows are the policy's own answer at every block centre for the selected group's goal:
 ``policy(centres, goal)``, the velocity an agent standing there would be given. Any policy
-(baseline, expert, learned, a service's map) is drawn the same way, through its one interface.
+(baseline, expert, learned, a service's map) is drawn the same way, through its one interface;
+a timed one at the episode's step, its arrows following the phase (one computation per phase).
 """
 
 from __future__ import annotations
@@ -31,7 +32,7 @@ import trimesh
 import viser
 
 from server.overlays import Overlays, readout
-from server.scene import FLOOR_COLOUR, PALETTE, fit_camera, grid_segments, obstacle_mesh, rule_arrows
+from server.scene import FLOOR_COLOUR, PALETTE, ArrowCache, fit_camera, grid_segments, obstacle_mesh, policy_period
 from sim.episode import Episode
 from sim.maps import Scenario, load
 from sim.world import World
@@ -67,6 +68,7 @@ class Viewer:
         self._lock = threading.RLock()
         self._bound: dict[str, Callable] = {}  # policies bound to the current world
         self._nodes: dict[str, object] = {}
+        self._arrows = ArrowCache()
         self._last_readout = 0.0
         self._quiet = False
         self.scenario_label = self.policy_label = ""
@@ -211,6 +213,8 @@ class Viewer:
                     break
                 self.episode.step()
                 self.overlays.record(self.episode)
+            if policy_period(self.episode.policy) is not None:  # a timed rule's field moves with the step
+                self._update_arrows()
             self._update_scene(readout=not self.playing or self.episode.finished)
 
     def play(self, on: bool = True) -> None:
@@ -324,7 +328,7 @@ class Viewer:
             if not self.gui_arrows.value or not hasattr(self, "episode"):
                 return
             k = self._arrow_group()
-            points = rule_arrows(self.episode.policy, self.world, int(self.episode.goal_ids[k]))
+            points = self._arrows.get(self.episode.policy, self.world, int(self.episode.goal_ids[k]), self.episode.t)
             if not len(points):
                 return
             colour = (PALETTE[k % len(PALETTE)] * 0.6).astype(np.uint8)  # darker than the agents, to tell apart
@@ -337,7 +341,7 @@ class Viewer:
         return np.asarray(self._agents.batched_positions)[shown, :2]
 
     def readout(self) -> str:
-        return readout(self.episode, self.policy_label)  # step, alive, delivered, stuck, collisions, R_0, R_∞
+        return readout(self.episode, self.policy_label, policy_period(self.episode.policy))  # step, phase, R_0, ...
 
     # Loop ---------------------------------------------------------------------------------------
 
@@ -376,12 +380,8 @@ class Viewer:
 def serve(scenarios: Mapping[str, Path | Scenario], policies: Mapping[str, PolicyFactory], *, scenario: str,
           policy: str, host: str = "127.0.0.1", port: int = 8080, seed: int = 0,
           overrides: Mapping[str, object] | None = None, start: str = "connect") -> None:
-    """Run the viewer until interrupted (``traffic-rules view``).
-
-    Args:
-        start: ``connect`` plays while a browser is connected (paused until one connects and
-            when the last one leaves), ``play`` plays at once, ``paused`` waits for Play.
-    """
+    """Run the viewer until interrupted (``traffic-rules view``). ``start``: ``connect`` plays while a browser
+    is connected (paused until one connects, and when the last leaves), ``play`` at once, ``paused`` waits."""
     if start not in START_MODES:
         raise ValueError(f"start must be one of {START_MODES}, not {start!r}")
     server = viser.ViserServer(host=host, port=port, label="traffic-rules", verbose=False)

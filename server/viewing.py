@@ -130,17 +130,26 @@ def add_service(lineup: Lineup, url: str, map_id: str | None) -> None:
 
 class ServicePolicy:
     """The rule of a map held by the service, behind the policy interface: one
-    ``POST /maps/{id}/velocities`` per step (``server.client.Client``), as a robot would ask."""
+    ``POST /maps/{id}/velocities`` per step (``server.client.Client``), as a robot would ask.
+
+    ``timed``: the episode's step is sent as the request's time, so a timed rule answers at the
+    episode's phase, not the service clock's (a static rule ignores it). ``period`` is the
+    rule's cycle as the last answer said (None: static, or not asked yet).
+    """
+
+    timed = True
 
     def __init__(self, world: World, client: Client, map_id: str, name: str = "service"):
         self.world, self.client, self.map_id, self.name = world, client, map_id, name
+        self.period: int | None = None
 
-    def __call__(self, positions: torch.Tensor, goal_ids: torch.Tensor) -> torch.Tensor:
+    def __call__(self, positions: torch.Tensor, goal_ids: torch.Tensor, step: int | None = None) -> torch.Tensor:
         """Shapes: positions [..., 2], goal_ids [...] -> [..., 2] float64."""
         flat = positions.reshape(-1, 2).numpy()
         goals = self.world.goals[goal_ids.reshape(-1)].numpy()
-        v = self.client.velocities(self.map_id, flat, goals).velocities
-        return torch.from_numpy(v).reshape(positions.shape)
+        answer = self.client.velocities(self.map_id, flat, goals, time=step)
+        self.period = answer.period
+        return torch.from_numpy(answer.velocities).reshape(positions.shape)
 
 
 def service_policies(client: Client, known: dict[tuple[str, str], str] | None = None) -> dict[str, PolicyFactory]:

@@ -13,6 +13,7 @@ import {addRun, clearRuns, drawPlot, mountRuns, renderRuns, updateHeatmap} from 
 import {mountSelect} from "./select.js";
 import {mountView, showZoom} from "./view.js";
 import {mountLibrary, refreshMaps} from "./library.js";
+import {PhaseRules} from "./phase.js";
 import {METRIC_HELP, formatMetric, meanStd, whyNoR} from "./metrics.js";
 import {dumps, emptyScenario, fromFileData, locate, toFileData} from "./scenario.js";
 
@@ -22,6 +23,7 @@ const DRAFT_KEY = "traffic-rules.draft";
 
 const $ = (id) => document.getElementById(id);
 const canvas = $("map-canvas");
+const phases = new PhaseRules(request);  // a timed rule's field per phase of the playback step
 
 const state = {
   scenario: loadDraft(),
@@ -61,7 +63,8 @@ window.editorState = () => structuredClone({
   obstacles: state.scenario.obstacles.length, groups: state.scenario.groups.length,
   pendingStart: state.pendingStart, arrows: state.arrowsDrawn, errors: state.errors, mapId: state.mapId,
   agentsDrawn: agentsAt(state.frame).length, tool: state.tool,
-  rulesPolicy: state.rules?.policy ?? null, rulesNote: state.rulesNote,
+  rulesPolicy: state.rules?.policy ?? null, rulesNote: state.rulesNote, rulesTime: state.rules?.time ?? null,
+  rulesPeriod: state.rules?.period ?? null, rulesField: state.rules?.blocks.map((b) => b.velocities) ?? null,
   canUndo: edits.canUndo, canRedo: edits.canRedo, selected: state.selected,
   runs: (state.runs ?? []).map((e) => ({n: e.n, policy: e.sim.policy, compare: e.compare, playing: e.sim === state.sim})),
   plotLines: state.plotLines ?? 0, heatDrawn: state.heatDrawn ?? 0, overlayAgents: state.overlayAgents ?? 0,
@@ -135,6 +138,7 @@ function renderPlayer() {
   $("timeline").max = sim ? String(sim.steps) : "0";
   $("timeline").value = String(state.frame);
   $("step-counter").textContent = sim ? `step ${state.frame} / ${sim.steps}` : "step – / –";
+  followPhase();
   $("run-choice").hidden = !sim || sim.seeds.length < 2;
   const table = $("metrics");
   table.replaceChildren();
@@ -194,6 +198,7 @@ function edited({record = true} = {}) {
   if (record) edits.record(state.scenario);
   clearRuns();  // runs of another map
   if (state.selected !== null && !state.scenario.obstacles[state.selected]) state.selected = null;
+  phases.reset(null);
   pause();
   Object.assign(state, {mapId: null, mapInfo: null, rules: null, rulesNote: "", sim: null, frame: 0, run: 0,
                         errors: []});
@@ -481,15 +486,18 @@ async function loadRules() {
   const policy = $("policy").value;
   if (policy === "expert") {
     state.rules = null;
+    phases.reset(null);
     state.rulesNote = "no rule arrows: the expert follows road rules toward each agent's goal, with no v̄ → v rule per block";
     renderRulesInfo();
     draw();
     return true;
   }
-  const r = await request("GET", `maps/${state.mapId}/rules?policy=${encodeURIComponent(policy)}`);
+  // At the step shown: a timed rule's field there (a static rule's is the same at every step).
+  const r = await request("GET", `maps/${state.mapId}/rules?policy=${encodeURIComponent(policy)}&time=${state.frame}`);
   if (!r.ok) {  // e.g. a model trained for other agents: no arrows, and why, but the map stays usable
     const d = r.data.detail;
     state.rules = null;
+    phases.reset(null);
     state.rulesNote = `no rule arrows for ${policy}: ${Array.isArray(d) ? d.map((e) => e.msg).join("; ") : d}`;
     renderRulesInfo();
     draw();
@@ -497,9 +505,23 @@ async function loadRules() {
   }
   state.rules = {...r.data, policy};
   state.rulesNote = "";
+  phases.reset(state.rules, state.frame);
   renderRulesInfo();
+  renderPlayer();
   draw();
   return true;
+}
+
+// A timed rule: draw the field of the playback step's phase (phase.js) and say the phase.
+function followPhase() {
+  const timed = Boolean(phases.period && state.rules?.policy === phases.key.policy);
+  $("phase").hidden = !timed;
+  $("phase").textContent = timed ? phases.label(state.frame) : "";
+  if (!timed) return;
+  const field = phases.at(state.frame, (loaded, phase) => {
+    if (state.rules?.policy === loaded.policy && state.frame % phases.period === phase) { state.rules = loaded; draw(); }
+  });
+  if (field) state.rules = field;
 }
 
 function renderRulesInfo() {

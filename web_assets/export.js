@@ -1,5 +1,6 @@
 // Download the uploaded map's rule as a fleet-standard export: GET maps/{id}/export?format=...
 // (a zip: VDA 5050 zone set, Nav2 route graph + speed mask, or Open-RMF nav graph; docs/EXPORTS.md).
+// A timed rule is exported as its field at the playback step shown (time=); a static one ignores it.
 // Self-contained: it reads the uploaded map's id through window.editorState() and, where the map
 // is not uploaded yet, presses the page's own Upload button first.
 
@@ -25,7 +26,8 @@ async function download() {
     if (!id) return;
     const format = $("export-format").value;
     const link = document.createElement("a");
-    link.href = `maps/${encodeURIComponent(id)}/export?format=${encodeURIComponent(format)}`;
+    const time = window.editorState().frame;
+    link.href = `maps/${encodeURIComponent(id)}/export?format=${encodeURIComponent(format)}&time=${time}`;
     link.download = "";  // the service names the file (Content-Disposition)
     document.body.append(link);
     link.click();

@@ -29,7 +29,9 @@ WEBSOCKET = """
 A robot fleet that asks every step keeps one connection open instead of one request per step.
 Each text message is a `VelocitiesIn` batch, `{"agents": [{"position": [x, y], "goal": [x, y]}, ...]}`
 (positions, goals in blocks; `tentative_velocity` in blocks per step); each is answered, in
-order, with a `VelocitiesOut`: `{"velocities": [[vx, vy], ...], "status": [...], "rule": "learned"}`.
+order, with a `VelocitiesOut`: `{"velocities": [[vx, vy], ...], "status": [...], "rule": "learned",
+"time": null, "period": null}`. A message may carry `"time"` (steps since the map's upload) for a
+timed rule, each message its own moment, as in `POST /maps/{map_id}/velocities`.
 
 A bad message (binary, larger than the body limit, not JSON, nested too deeply, not a
 `VelocitiesIn`, too many agents) is answered with `{"error": <status>, "detail": ...}`
@@ -49,6 +51,14 @@ Every answer, REST or WebSocket, has one `status` per agent in request order; ev
 - `unreachable`: the goal is off the map or not free, or no collision-free path leads there.
 
 Agents that send a `tentative_velocity` instead of a goal get only `ok`, `off_map` or `in_obstacle`.
+
+## Timed rules
+
+A model with a `period` (`GET /models`) is a timed rule: its answers follow the phase
+`time mod period`. Requests give `time`, in simulation steps since the map's upload
+(`MapOut.created`); left out, the service clock stands in, `(now − created) × steps_per_second`
+(default 5 steps per second). Answers say the `time` and `period` used. A static rule ignores
+the time. Exports of a timed rule need `time` (a snapshot of that phase).
 
 ## Units
 

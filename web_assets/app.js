@@ -576,7 +576,7 @@ async function loadModels() {
   const models = await request("GET", "models");
   for (const m of models.ok ? models.data : []) {
     const label = m.name === m.id ? m.id : `${m.name} (${m.id})`;
-    $("policy").append(new Option(`learned: ${label}`, m.id));
+    $("policy").append(new Option(`learned: ${label}${m.period ? ` · timed, every ${m.period} steps` : ""}`, m.id));
     $("rule-model").append(new Option(label, m.id));
   }
   const preferred = health.data.default_model;

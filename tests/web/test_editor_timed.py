@@ -44,6 +44,7 @@ def test_a_timed_rules_arrows_follow_the_phase_and_the_label_shows_it(page, tmp_
     simulate(page, 51)
     page.wait_for_function(f"window.editorState().rulesPeriod === {PERIOD}")
     assert state(page)["rulesPolicy"] == "timed"
+    assert "timed, every 40 steps" in page.locator("#policy option[value=timed]").inner_text()
     field_0 = at_frame(page, 0)
     label = page.get_by_test_id("phase")
     assert label.is_visible() and label.inner_text() == f"t = 0 · phase 0/{PERIOD}"

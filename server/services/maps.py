@@ -251,16 +251,16 @@ class MapService:
         """
         return max(0.0, (now() - m.epoch) * self.settings.steps_per_second)
 
-    def step_of(self, m: LoadedMap, time: float | None, policy: LearnedPolicy | None = None) -> float | None:
+    def step_of(self, m: LoadedMap, time: float | None, timed: bool | None = None) -> float | None:
         """The step a request is answered at: its ``time``, else the clock's for a timed rule.
 
-        ``policy`` is the rule asked (default the map's own). None means no time: a static rule
-        asked without one, which reads no clock (the velocity route's hot path).
+        ``timed``: whether the rule asked is (default: the map's own rule). None means no time: a
+        static rule asked without one, which reads no clock (the velocity route's hot path).
         """
         if time is not None:
             return float(time)
-        policy = m.policy if policy is None else policy
-        return self.clock_step(m) if policy is not None and policy.timed else None
+        timed = m.period is not None if timed is None else timed
+        return self.clock_step(m) if timed else None
 
     @staticmethod
     def _rule(m: LoadedMap, positions: torch.Tensor, v_bar: torch.Tensor,
@@ -302,7 +302,7 @@ class MapService:
                 self._check_agent(m.spec, policy)
             # A loaded map is never mutated (goals are not registered), so no lock is needed.
             learned, model_id = LearnedPolicy(m.world, self.models.net(policy)), policy
-        step = self.step_of(m, time, learned)
+        step = self.step_of(m, time, timed=learned is not None and learned.timed)
         centres, v = heading_responses(m.world, learned, step=step)
         period = None if learned is None else learned.net.config.period
         return Rules(m, model_id, centres.numpy(), v.numpy(), step, period)

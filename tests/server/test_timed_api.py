@@ -125,6 +125,8 @@ def test_rules_of_a_timed_rule_differ_at_two_times_and_static_ones_do_not(client
     # A timed model asked on a static map's page (the editor's policy menu) is timed there too.
     assert rules(client, static["id"], policy="timed", time=3)["period"] == PERIOD
     assert rules(client, static["id"], policy="baseline", time=3)["period"] is None
+    # The baseline on a timed map reads no clock: no time.
+    assert (rules(client, timed["id"], policy="baseline")["time"], rules(client, timed["id"])["period"]) == (None, PERIOD)
 
 
 # The service clock -----------------------------------------------------------------------------

@@ -152,9 +152,14 @@ def test_time_left_out_is_the_clock_since_the_upload_at_the_configured_rate(tmp_
         # A clock a little behind the epoch (another node's) is step 0, never a negative time.
         monkeypatch.setattr(maps, "now", lambda: m["created"] - 1.0)
         assert ask(client, m["id"])["time"] == 0.0
-        # Static rules read no clock: no time, and the same answer.
+        # Static rules read no clock (the hot path is as before): no time, and the same answer.
         static = upload(client, "tiny")
-        assert ask(client, static["id"])["time"] is None
+
+        def no_clock():
+            raise AssertionError("a static rule read the clock")
+
+        monkeypatch.setattr(maps, "now", no_clock)
+        assert ask(client, static["id"])["time"] is None and rules(client, static["id"])["time"] is None
 
 
 # Bad times -------------------------------------------------------------------------------------

@@ -4,7 +4,8 @@
         --scenario scenarios/validation/validation-002-roads.json \
         --out docs/img/timed_junction.png --json docs/results/timed_junction.json
 
-For every free block with at least three free neighbours (a junction) the rule is read as a
+For every free block with four free neighbours (a junction: on two-block roads a block beside a
+wall has three, one where two roads cross has four) the rule is read as a
 field at each step of one cycle (``model.heading_responses(world, policy, step=t)``, headings E,
 N, W, S at the block centre). "Let through" is the rule's velocity along the heading over v_max:
 1 passes the move unchanged, 0 stops it, below 0 turns it back. The junction drawn is the one
@@ -88,7 +89,7 @@ def main() -> None:
     steps = range(period or 60)
     field = let_through(world, policy, steps)  # [T, B, 4]
     degree = (world.grid.neighbours >= 0).sum(1)
-    junctions = np.flatnonzero(degree >= 3)
+    junctions = np.flatnonzero(degree == 4)
     variation = (field.max(0) - field.min(0)).sum(-1)  # [B]
     block = int(junctions[np.argmax(variation[junctions])])
     title = f"{args.model}, period {period} steps" if period else f"{args.model} (static)"

@@ -21,6 +21,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("run", type=Path)
     parser.add_argument("--out", type=Path, required=True)
+    parser.add_argument("--selected-on", type=Path,
+                        help="an evaluate --json on a validation set that selected this θ: its scores go in the sidecar")
+    parser.add_argument("--label", help="the θ's policy label in --selected-on")
     args = parser.parse_args()
     state, config, architecture = load_checkpoint(args.run / "checkpoint")
     net = GRNN(architecture)
@@ -28,10 +31,14 @@ def main() -> None:
     _, shipped = load(args.run)
     t = state.es.iteration
     scores = next((v for v in state.validation if v["iteration"] == t), {})
+    metrics = {**{k: scores[k] for k in ("R0", "Rinf") if k in scores}, "last_not_selected": 1.0}
+    if args.selected_on:
+        # Selected after all, on a larger validation (the evaluation named here): its means go in.
+        summary = json.loads(args.selected_on.read_text())["policies"][args.label]
+        metrics = {"R0": summary["R0"]["mean"], "Rinf": summary["Rinf"]["mean"], "R0_std": summary["R0"]["std"],
+                   "Rinf_std": summary["Rinf"]["std"], "validated_at": t, "validation_episodes": summary["episodes"]}
     save(args.out, net, ModelMeta(radius=shipped.radius, v_max=shipped.v_max, dataset=shipped.dataset,
-                                  method=shipped.method, iterations=t, rounds=t,
-                                  metrics={**{k: scores[k] for k in ("R0", "Rinf") if k in scores},
-                                           "last_not_selected": 1.0},
+                                  method=shipped.method, iterations=t, rounds=t, metrics=metrics,
                                   config=config.to_dict()))
     print(f"{args.out}: iteration {t} of {args.run} (validation {json.dumps({k: scores.get(k) for k in ('R0', 'Rinf')})}; "
           f"the run ships iteration {state.best['iteration'] if state.best else None})")

@@ -165,3 +165,12 @@ def test_es_candidates_of_a_timed_rule_run_batched(plus_world, plus_spec, make_n
     # float32 rounding differs between batch shapes (as for static candidates): equal to 1e-6
     assert (alone.born, alone.delivered) == (metrics[0].born, metrics[0].delivered)
     assert math.isclose(alone.R0, metrics[0].R0, rel_tol=1e-6)
+
+
+def test_the_shipped_timed_rule_changes_over_its_cycle(plus_world):
+    net, meta = load("models/rl_timed")
+    assert net.config.period == 60 and meta.method == "rl-es"
+    policy = LearnedPolicy(plus_world, net)
+    quarter = [heading_responses(plus_world, policy, step=s)[1] for s in (0, 15, 30, 45, 60)]
+    assert max(float((quarter[0] - q).abs().max()) for q in quarter[1:4]) > 1e-2
+    assert torch.allclose(quarter[0], quarter[4], atol=1e-6)

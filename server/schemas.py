@@ -255,6 +255,7 @@ class RLJobConfig(BaseModel):
     horizon: int | None = Field(None, ge=1, le=100_000, description="steps per rollout")
     seed: int | None = Field(None, ge=0, le=2**31 - 1, description="seed of the run")
     validation_count: int | None = Field(None, ge=1, le=1000, description="validation scenarios scored")
+    validation_runs: int | None = Field(None, ge=1, le=64, description="seeds per validation scenario")
     init: Literal["pass-through", "random"] | None = Field(None, description="warm start; never the expert")
     period: int | None = Field(None, ge=2, le=100_000,
                                description="train a timed rule: its phase input cycles every this many steps")

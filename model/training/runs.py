@@ -106,6 +106,8 @@ class EvolutionRequest(_Request):
         validation_count: validation scenarios, spread over families and sizes; the checkpoint
             that ships is selected on them (do-no-harm per scenario), hence more than IL's.
         scenarios_per_iteration: training scenarios each candidate's fitness averages over.
+        validation_runs: seeds per validation scenario (default 2); with ``validation_count``
+            it sets how many episodes each selection rests on.
         curriculum: ``"staged"`` (small maps first, :func:`~model.training.rl_jobs.default_curriculum`)
             or ``"all"`` (every size from iteration 0, for a run that starts from a trained rule).
         period: train a timed rule (DESIGN §12) with this cycle in steps. From a static model
@@ -120,6 +122,7 @@ class EvolutionRequest(_Request):
     init: str = "pass-through"
     backend: str = "inprocess"
     workers: int = 2
+    validation_runs: int | None = None
     curriculum: str = "staged"
     period: int | None = None
 
@@ -284,7 +287,8 @@ def _fresh_evolution(request: EvolutionRequest):
     if request.lr is not None:
         es = replace(es, lr=request.lr, lr_after=min(request.lr, es.lr_after))
     options = {k: v for k, v in {"iterations": request.iterations, "seed": request.seed, "horizon": request.horizon,
-                                 "scenarios_per_iteration": request.scenarios_per_iteration}.items() if v is not None}
+                                 "scenarios_per_iteration": request.scenarios_per_iteration,
+                                 "validation_runs": request.validation_runs}.items() if v is not None}
     if request.curriculum not in ("staged", "all"):
         raise RunError(None, f"curriculum must be 'staged' or 'all', got {request.curriculum!r}")
     if request.curriculum == "all":
@@ -341,10 +345,12 @@ def evolution(request: EvolutionRequest, progress: Progress | None = None) -> Ru
             raise RunError(checkpoint, str(err).partition(": ")[2]) from None
         given = {k: v for k, v in {"seed": request.seed, "horizon": request.horizon,
                                    "population": request.population, "lr": request.lr,
-                                   "scenarios_per_iteration": request.scenarios_per_iteration}.items() if v is not None}
+                                   "scenarios_per_iteration": request.scenarios_per_iteration,
+                                   "validation_runs": request.validation_runs}.items() if v is not None}
         _unchanged(checkpoint, given, {"seed": config.seed, "horizon": config.horizon,
                                        "population": config.es.population, "lr": config.es.lr,
-                                       "scenarios_per_iteration": config.scenarios_per_iteration})
+                                       "scenarios_per_iteration": config.scenarios_per_iteration,
+                                       "validation_runs": config.validation_runs})
         if request.period is not None and request.period != architecture.period:
             raise RunError(checkpoint, f"the run was started with period {architecture.period}; resume without "
                                        "--period")

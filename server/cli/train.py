@@ -75,6 +75,9 @@ def add_parsers(sub) -> None:
                         "an earlier ES run's weights (e.g. models/rl) stay pure RL; weights an expert taught "
                         "(IL, or ES from IL) make the labelled rl-es-from-il variant")
     p.add_argument("--horizon", type=positive, help="steps per rollout (default: the scenario's)")
+    p.add_argument("--validation-runs", type=positive,
+                   help="seeds per validation scenario (default 2); the shipped checkpoint is selected on "
+                        "validation-count × validation-runs episodes")
     p.add_argument("--curriculum", choices=["staged", "all"],
                    help="staged: small maps first, then medium, then all sizes (default); all: every size from "
                         "iteration 0 (for a run started from a trained rule)")

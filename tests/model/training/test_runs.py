@@ -136,3 +136,19 @@ def test_a_resumed_run_keeps_its_period(tmp_path, folders):
     save_checkpoint(tmp_path / "out" / "checkpoint", state, config, GRNNConfig(k=2, period=60))
     with pytest.raises(RunError, match="started with period 60; resume without --period"):
         evolution(EvolutionRequest(out=tmp_path / "out", scenarios=train, validation=val, resume=True, period=30))
+
+
+def test_validation_runs_set_the_selection_episodes_and_stay_on_resume(tmp_path, folders):
+    from model.grnn import GRNN, GRNNConfig
+    from model.training.rl import initial_state
+    from model.training.rl_files import save_checkpoint
+    from model.training.runs import _fresh_evolution
+
+    config, _ = _fresh_evolution(EvolutionRequest(out="o", iterations=4, validation_runs=4, init="random"))
+    assert config.validation_runs == 4
+    train, val = folders
+    save_checkpoint(tmp_path / "out" / "checkpoint", initial_state(GRNN(GRNNConfig(k=2)), [], config), config,
+                    GRNNConfig(k=2))
+    with pytest.raises(RunError, match="other settings {'validation_runs': 4}"):
+        evolution(EvolutionRequest(out=tmp_path / "out", scenarios=train, validation=val, resume=True,
+                                   validation_runs=6))

@@ -28,12 +28,11 @@ from pathlib import Path
 
 import torch
 
-from model.grnn import GRNN, GRNNConfig, with_period
+from model.grnn import GRNN
 from model.training.checkpoints import CHECKPOINT_DIR, LATEST
+from model.training.errors import RunError
 from model.training.progress import Progress, Quiet
-from model.training.rl_jobs import all_sizes_curriculum
 from model.training.scenarios import spread
-from model.weights import WeightsError, load
 from sim.maps import MapError, Scenario
 from sim.maps import load as load_spec
 
@@ -41,19 +40,6 @@ TEST_SET = "scenarios/test"
 # Held out from every training choice: the v2 test set and the v1 one (paper-style, 30 scenarios).
 TEST_SETS = (TEST_SET, "scenarios/test_v1")
 UNSEEN = "the test set must stay unseen; validate on another set"
-
-
-class RunError(Exception):
-    """A run that cannot start or continue.
-
-    Attributes:
-        path: the file or folder at fault, None where there is none to name.
-        reason: what is wrong, e.g. ``"a run exists there; pass --resume ..."``.
-    """
-
-    def __init__(self, path: str | os.PathLike | None, reason: str):
-        self.path, self.reason = path, reason
-        super().__init__(reason if path is None else f"{path}: {reason}")
 
 
 class Interrupted(Exception):
@@ -277,50 +263,6 @@ def imitation(request: ImitationRequest, progress: Progress | None = None) -> Ru
     return _result(out, state.round, "rounds", state.history[-1] if state.history else None, "il_convergence.png")
 
 
-def _fresh_evolution(request: EvolutionRequest):
-    """Config and starting net of a new ES run."""
-    from model.training.rl import RLConfig, es_schedule
-
-    es = es_schedule(request.iterations or RLConfig().iterations)
-    if request.population is not None:
-        es = replace(es, population=request.population)
-    if request.lr is not None:
-        es = replace(es, lr=request.lr, lr_after=min(request.lr, es.lr_after))
-    options = {k: v for k, v in {"iterations": request.iterations, "seed": request.seed, "horizon": request.horizon,
-                                 "scenarios_per_iteration": request.scenarios_per_iteration,
-                                 "validation_runs": request.validation_runs}.items() if v is not None}
-    if request.curriculum not in ("staged", "all"):
-        raise RunError(None, f"curriculum must be 'staged' or 'all', got {request.curriculum!r}")
-    if request.curriculum == "all":
-        options["curriculum"] = all_sizes_curriculum()
-    if request.init not in ("pass-through", "random"):
-        try:
-            net, meta = load(request.init)
-        except WeightsError as err:
-            raise RunError(request.init, str(err)) from None
-        # Weights that only ES ever shaped keep the run pure RL; anything an expert taught
-        # (IL, or ES started from IL) makes it the labelled from-IL variant.
-        init = "rl" if meta.method == "rl-es" else "il"
-        return RLConfig(es=es, init=init, init_from=str(request.init), **options), _timed(net, request)
-    config = RLConfig(es=es, init=request.init, **options)
-    if config.init == "random":
-        torch.manual_seed(config.seed)
-    return config, GRNN(GRNNConfig(period=request.period))
-
-
-def _timed(net: GRNN, request: EvolutionRequest) -> GRNN:
-    """The starting net with the requested period: a static one gains zero phase weights."""
-    if request.period is None or net.config.period == request.period:
-        return net
-    if net.config.timed:
-        raise RunError(request.init, f"a timed rule of period {net.config.period} cannot be retrained with "
-                                     f"period {request.period}; start from a static rule or keep its period")
-    try:
-        return with_period(net, request.period)
-    except ValueError as err:
-        raise RunError(None, f"period: {err}") from None
-
-
 def evolution(request: EvolutionRequest, progress: Progress | None = None) -> RunResult:
     """Start or continue an ES run in ``request.out`` and train it to its last iteration.
 
@@ -331,6 +273,7 @@ def evolution(request: EvolutionRequest, progress: Progress | None = None) -> Ru
     """
     from model.training.rl import Hooks, train
     from model.training.rl_files import CheckpointFormatError, load_checkpoint, output_hooks
+    from model.training.rl_start import fresh_evolution
 
     progress = progress or Quiet()
     torch.set_num_threads(request.threads)
@@ -358,7 +301,7 @@ def evolution(request: EvolutionRequest, progress: Progress | None = None) -> Ru
             config = replace(config, iterations=request.iterations)
         net = GRNN(architecture)
     else:
-        config, net = _fresh_evolution(request)
+        config, net = fresh_evolution(request)
     agent = train_set[0].agent
     evaluator = None
     if request.backend == "ray":

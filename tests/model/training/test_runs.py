@@ -96,10 +96,10 @@ def test_a_checkpoint_of_the_one_scenario_es_loop_is_refused_on_resume(tmp_path,
 def test_a_start_from_weights_is_pure_rl_only_when_es_alone_made_them(source, init, method):
     # Continuing an earlier ES run's weights uses no expert; weights an expert taught (IL, or
     # ES from IL) make the run the labelled from-IL variant.
-    from model.training.runs import _fresh_evolution
+    from model.training.rl_start import fresh_evolution
     from model.weights import load
 
-    config, net = _fresh_evolution(EvolutionRequest(out="o", init=source, iterations=10))
+    config, net = fresh_evolution(EvolutionRequest(out="o", init=source, iterations=10))
     assert (config.init, config.init_from) == (init, source)
     assert net.config == load(source)[0].config
     assert ("rl-es-from-il" if config.init == "il" else "rl-es") == method
@@ -108,21 +108,21 @@ def test_a_start_from_weights_is_pure_rl_only_when_es_alone_made_them(source, in
 def test_a_timed_run_from_a_static_rule_starts_as_that_rule(tmp_path):
     from model.grnn import with_period
     from model.training.rl_jobs import all_sizes_curriculum
-    from model.training.runs import _fresh_evolution
+    from model.training.rl_start import fresh_evolution
     from model.weights import ModelMeta, load, save
 
-    config, net = _fresh_evolution(EvolutionRequest(out="o", init="models/rl", iterations=10, period=60,
+    config, net = fresh_evolution(EvolutionRequest(out="o", init="models/rl", iterations=10, period=60,
                                                     curriculum="all"))
     static = load("models/rl")[0]
     assert net.config.period == 60 and net.config.k == static.config.k
     assert config.init == "rl" and config.curriculum == all_sizes_curriculum()
-    assert _fresh_evolution(EvolutionRequest(out="o", period=30))[1].config.period == 30  # pass-through, timed
+    assert fresh_evolution(EvolutionRequest(out="o", period=30))[1].config.period == 30  # pass-through, timed
     save(tmp_path / "timed", with_period(static, 60), ModelMeta(radius=0.3, v_max=0.2, method="rl-es"))
-    assert _fresh_evolution(EvolutionRequest(out="o", init=str(tmp_path / "timed"), period=60))[1].config.period == 60
+    assert fresh_evolution(EvolutionRequest(out="o", init=str(tmp_path / "timed"), period=60))[1].config.period == 60
     with pytest.raises(RunError, match="timed rule of period 60 cannot be retrained with period 30"):
-        _fresh_evolution(EvolutionRequest(out="o", init=str(tmp_path / "timed"), period=30))
+        fresh_evolution(EvolutionRequest(out="o", init=str(tmp_path / "timed"), period=30))
     with pytest.raises(RunError, match="curriculum must be 'staged' or 'all'"):
-        _fresh_evolution(EvolutionRequest(out="o", curriculum="sideways"))
+        fresh_evolution(EvolutionRequest(out="o", curriculum="sideways"))
 
 
 def test_a_resumed_run_keeps_its_period(tmp_path, folders):
@@ -142,9 +142,9 @@ def test_validation_runs_set_the_selection_episodes_and_stay_on_resume(tmp_path,
     from model.grnn import GRNN, GRNNConfig
     from model.training.rl import initial_state
     from model.training.rl_files import save_checkpoint
-    from model.training.runs import _fresh_evolution
+    from model.training.rl_start import fresh_evolution
 
-    config, _ = _fresh_evolution(EvolutionRequest(out="o", iterations=4, validation_runs=4, init="random"))
+    config, _ = fresh_evolution(EvolutionRequest(out="o", iterations=4, validation_runs=4, init="random"))
     assert config.validation_runs == 4
     train, val = folders
     save_checkpoint(tmp_path / "out" / "checkpoint", initial_state(GRNN(GRNNConfig(k=2)), [], config), config,

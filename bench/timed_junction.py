@@ -1,7 +1,7 @@
 """One junction's timed rule over a cycle (issue #17): how much of each heading's move it lets through.
 
-    OMP_NUM_THREADS=1 .venv/bin/python bench/timed_junction.py models/rl_timed \
-        --scenario scenarios/validation/validation-002-roads.json \
+    OMP_NUM_THREADS=1 .venv/bin/python bench/timed_junction.py runs/rl_timed/last \
+        --scenario scenarios/validation/validation-005-roads.json \
         --out docs/img/timed_junction.png --json docs/results/timed_junction.json
 
 For every free block with four free neighbours (a junction: on two-block roads a block beside a

@@ -323,8 +323,7 @@ class MapService:
         Returns:
             (velocities [N, 2] float64, status codes [N] int64, indices into ``agents.STATUSES``).
         """
-        if step is None and m.period is not None:
-            step = self.clock_step(m)
+        step = self.step_of(m, step)  # callers that did not resolve it (None) get the clock's, as the routes do
         status = agents.position_status(m.world, positions, goals, has_goal)
         out = np.zeros((len(positions), 2), dtype=np.float64)
         ask = np.flatnonzero((status == agents.OK) & has_goal)

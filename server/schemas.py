@@ -80,11 +80,13 @@ class MapOut(BaseModel):
     created: float = Field(description="upload time, Unix seconds")
     reused: bool = Field(False, description="true when this upload matched a stored map (same content and "
                                             "model), whose row this is: nothing new was stored")
+    period: int | None = Field(None, description="the cycle of the map's timed rule, in steps (a robot sends "
+                                                 "``time`` with its velocity requests); null for a static rule")
 
     model_config = ConfigDict(json_schema_extra={"examples": [{
         "id": "3f9c2a1b7d4e5f60", "name": "plus", "kind": "scenario", "width": 6, "height": 6, "blocks": 20,
         "model": "il", "rule": "learned", "radius": 0.3, "v_max": 0.2, "hidden_state_ms": 4.2,
-        "created": 1765750000.0}]})
+        "created": 1765750000.0, "period": None}]})
 
 
 class MapDetail(MapOut):

@@ -4,16 +4,17 @@ from fastapi import APIRouter, Depends, Query, Response
 
 from server.deps import Services, get_services, map_row, require_admin
 from server.schemas import MAX_TIME, TIME_DOC, BlockRule, MapDetail, MapIn, MapOut, RulesOut, errors
+from server.services.models import ModelRegistry
 
 router = APIRouter(prefix="/maps", tags=["maps"])
 
 
-def map_out(row: dict) -> MapOut:
+def map_out(row: dict, models: ModelRegistry) -> MapOut:
     spec = row["spec"]
     return MapOut(id=row["id"], name=row["name"], kind=row["kind"], width=spec["width"], height=spec["height"],
                   blocks=row["blocks"], model=row["model_id"], rule="learned" if row["model_id"] else "baseline",
                   radius=row["radius"], v_max=row["v_max"], hidden_state_ms=row["hidden_state_ms"],
-                  created=row["created"], reused=row.get("reused", False))
+                  created=row["created"], reused=row.get("reused", False), period=models.period(row["model_id"]))
 
 
 @router.post("", status_code=201, dependencies=[Depends(require_admin)],
@@ -29,17 +30,17 @@ def create_map(body: MapIn, response: Response, services: Services = Depends(get
     row = services.maps.create(body.map, body.model)
     if row.get("reused"):
         response.status_code = 200
-    return map_out(row)
+    return map_out(row, services.models)
 
 
 @router.get("")
 def list_maps(services: Services = Depends(get_services)) -> list[MapOut]:
-    return [map_out(row) for row in services.maps.list()]
+    return [map_out(row, services.models) for row in services.maps.list()]
 
 
 @router.get("/{map_id}", responses=errors(404))
-def get_map(row: dict = Depends(map_row)) -> MapDetail:
-    return MapDetail(**map_out(row).model_dump(), map=row["spec"])
+def get_map(row: dict = Depends(map_row), services: Services = Depends(get_services)) -> MapDetail:
+    return MapDetail(**map_out(row, services.models).model_dump(), map=row["spec"])
 
 
 @router.delete("/{map_id}", status_code=204, dependencies=[Depends(require_admin)],

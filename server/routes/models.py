@@ -9,6 +9,7 @@ from model import SIDECAR_FILE, WEIGHTS_FILE
 from server.access import strip_server_paths
 from server.deps import Services, get_services, is_admin, model_row, require_admin
 from server.schemas import ModelOut, errors
+from server.services.models import period_of
 from server.settings import Settings, get_settings
 
 router = APIRouter(prefix="/models", tags=["models"])
@@ -18,9 +19,8 @@ def model_out(row: dict, public_root: Path | None = None) -> ModelOut:
     """The model; with ``public_root`` (callers without the token) its sidecar's absolute paths
     are made relative to that root (a job's model records where its training set lay)."""
     meta = row["meta"] if public_root is None else strip_server_paths(row["meta"], public_root)
-    period = (row["meta"].get("architecture") or {}).get("period")
     return ModelOut(id=row["id"], name=row["name"], source=row["source"], meta=meta, created=row["created"],
-                    period=period)
+                    period=period_of(row["meta"]))
 
 
 def _root(admin: bool, settings: Settings) -> Path | None:

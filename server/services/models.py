@@ -25,6 +25,11 @@ log = logging.getLogger(__name__)
 _ID = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
 
 
+def period_of(meta: dict) -> int | None:
+    """A sidecar's timed-rule period (``architecture.period``); None for a static rule."""
+    return (meta.get("architecture") or {}).get("period")
+
+
 class ModelRegistry:
     """Registered models and a cache of their loaded nets (a net is small: ~12k parameters)."""
 
@@ -43,6 +48,11 @@ class ModelRegistry:
         if row is None:
             raise NotFound(f"no model {model_id!r}")
         return row
+
+    def period(self, model_id: str | None) -> int | None:
+        """The cycle of ``model_id``'s timed rule, in steps; None for a static rule or no model."""
+        row = self.store.get("models", model_id) if model_id else None
+        return None if row is None else period_of(row["meta"])
 
     def default_id(self) -> str | None:
         """The configured default model if registered, else the newest registered one, else None."""

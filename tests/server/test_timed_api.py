@@ -1,5 +1,5 @@
 """Timed rules served (issue #17, DESIGN §12): velocities (REST and stream) and /rules at a time,
-the service clock when the time is left out, bad times refused by name, periods in /models."""
+the service clock when the time is left out, bad times refused by name, periods in /models and /maps."""
 
 import json
 
@@ -209,6 +209,13 @@ def test_models_show_their_period(client):
     assert by_id["timed"]["period"] == PERIOD and by_id["tiny"]["period"] is None
     assert client.get("/models/timed").json()["period"] == PERIOD
     assert client.get("/maps/" + upload(client, "timed")["id"]).json()["model"] == "timed"
+
+
+def test_a_map_shows_its_rules_period_so_a_robot_knows_to_send_its_time(client):
+    timed, static = upload(client, "timed"), upload(client, "tiny")
+    assert (timed["period"], static["period"]) == (PERIOD, None)
+    assert client.get(f"/maps/{timed['id']}").json()["period"] == PERIOD
+    assert {m["id"]: m["period"] for m in client.get("/maps").json()} == {timed["id"]: PERIOD, static["id"]: None}
 
 
 @pytest.mark.parametrize("period", [0, 1, 10**6, 1e300, float("nan")])

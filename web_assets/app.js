@@ -6,6 +6,7 @@
 
 import {GROUP_COLOURS, HEADING_COLOURS, HEADING_NAMES, PAD, agentsAt, centre, corner, draw, fitView as fit,
         fromEvent, mount, rect} from "./canvas.js";
+import {request, takeTokenFromAddress} from "./api.js";
 import {checkScenario} from "./checks.js";
 import {History} from "./history.js";
 import {mountRecorder} from "./record.js";
@@ -18,7 +19,6 @@ import {METRIC_HELP, formatMetric, meanStd, whyNoR} from "./metrics.js";
 import {dumps, emptyScenario, fromFileData, locate, toFileData} from "./scenario.js";
 
 const STEPS_PER_SECOND = 20;    // playback at 1× speed
-const TOKEN_KEY = "traffic-rules.token";
 const DRAFT_KEY = "traffic-rules.draft";
 
 const $ = (id) => document.getElementById(id);
@@ -381,38 +381,6 @@ $("load-json").addEventListener("change", async (event) => {
 });
 
 // Server -------------------------------------------------------------------------------------
-
-// The admin token lives in the page (the field) and this tab's sessionStorage, never in a URL
-// the server sees: a #token= fragment is read once and removed (fragments are not sent).
-function token() {
-  const value = $("token").value.trim();
-  try { sessionStorage.setItem(TOKEN_KEY, value); } catch { /* private mode */ }
-  return value;
-}
-
-function takeTokenFromAddress() {
-  const fragment = new URLSearchParams(location.hash.slice(1));
-  const query = new URLSearchParams(location.search);
-  let stored = "";
-  try { stored = sessionStorage.getItem(TOKEN_KEY) ?? ""; } catch { /* private mode */ }
-  $("token").value = fragment.get("token") ?? stored;
-  if (fragment.has("token")) token();
-  // A ?token= is not used (it has already reached the server, which redacts it from its log),
-  // but it is taken out of the address bar so that it is not bookmarked or shared.
-  if (!fragment.has("token") && !query.has("token")) return;
-  fragment.delete("token");
-  query.delete("token");
-  history.replaceState(null, "", location.pathname + (query.size ? `?${query}` : "") +
-    (fragment.size ? `#${fragment}` : ""));
-}
-
-async function request(method, path, body, admin = false) {
-  const headers = body ? {"Content-Type": "application/json"} : {};
-  if (admin && token()) headers.Authorization = `Bearer ${token()}`;
-  const r = await fetch(path, {method, headers, body: body ? JSON.stringify(body) : undefined});
-  const data = await r.json().catch(() => ({detail: `${r.status} ${r.statusText}`}));
-  return {ok: r.ok, status: r.status, data};
-}
 
 // Every 4xx body is {"detail": message} or {"detail": [{loc, msg}, ...]} (server/errors.py).
 function failed({status, data}, what) {

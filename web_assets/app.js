@@ -8,17 +8,16 @@ import {GROUP_COLOURS, HEADING_COLOURS, HEADING_NAMES, PAD, agentsAt, draw, fitV
 import {request, takeTokenFromAddress} from "./api.js";
 import {checkScenario} from "./checks.js";
 import {History} from "./history.js";
+import {mountPlayer, pause, play, playRun, renderPlayer} from "./player.js";
 import {mountRecorder} from "./record.js";
-import {addRun, clearRuns, drawPlot, mountRuns, renderRuns, updateHeatmap} from "./runs.js";
+import {addRun, clearRuns, mountRuns} from "./runs.js";
 import {mountSelect} from "./select.js";
 import {mountView, showZoom} from "./view.js";
 import {mountTools, syncInputs} from "./tools.js";
 import {mountLibrary, refreshMaps} from "./library.js";
 import {PhaseRules} from "./phase.js";
-import {METRIC_HELP, formatMetric, meanStd, whyNoR} from "./metrics.js";
 import {dumps, emptyScenario, fromFileData, locate, toFileData} from "./scenario.js";
 
-const STEPS_PER_SECOND = 20;    // playback at 1× speed
 const DRAFT_KEY = "traffic-rules.draft";
 
 const $ = (id) => document.getElementById(id);
@@ -127,48 +126,6 @@ function renderErrors() {
     li.append(code, ` ${e.msg}`);
     list.append(li);
   }
-}
-
-function renderPlayer() {
-  const sim = state.sim;
-  $("play").disabled = !sim;
-  if (!$("record").textContent.startsWith("recording")) $("record").disabled = !sim;
-  $("timeline").disabled = !sim;
-  $("play").textContent = state.playing ? "❚❚ Pause" : "▶ Play";
-  $("timeline").max = sim ? String(sim.steps) : "0";
-  $("timeline").value = String(state.frame);
-  $("step-counter").textContent = sim ? `step ${state.frame} / ${sim.steps}` : "step – / –";
-  followPhase();
-  $("run-choice").hidden = !sim || sim.seeds.length < 2;
-  const table = $("metrics");
-  table.replaceChildren();
-  $("metrics-note").textContent = "";
-  if (!sim) return;
-  const caption = table.createCaption();
-  caption.textContent = `${sim.policy} · seed ${sim.seeds[state.run]} · ${sim.wall_s.toFixed(2)} s on the server`;
-  const row = (cells, tag, label = "") => {
-    const tr = document.createElement("tr");
-    if (label) tr.dataset.testid = label;
-    for (const c of cells) {
-      const td = document.createElement(tag);
-      td.textContent = c;
-      if (tag === "th" && METRIC_HELP[c]) { td.title = METRIC_HELP[c]; td.dataset.testid = "metric-header"; }
-      tr.append(td);
-    }
-    table.append(tr);
-  };
-  const m = sim.metrics[state.run];
-  const keys = Object.keys(m);
-  row(["", ...keys], "th");
-  row([`run ${state.run + 1}`, ...Object.values(m).map(formatMetric)], "td", "metrics-run");
-  if (sim.metrics.length > 1) {
-    row([`mean ± std (${sim.metrics.length} runs)`, ...keys.map((k) => {
-      const {mean, std} = meanStd(sim.metrics.map((r) => r[k]));
-      return mean === null ? "–" : `${formatMetric(mean)} ± ${formatMetric(std)}`;
-    })], "td", "metrics-mean");
-  }
-  $("metrics-note").textContent = whyNoR(m, state.scenario.horizon);
-  drawPlot();
 }
 
 function renderAll() {
@@ -354,18 +311,6 @@ async function loadRules() {
   return true;
 }
 
-// A timed rule: draw the field of the playback step's phase (phase.js) and say the phase.
-function followPhase() {
-  const timed = Boolean(phases.period && state.rules?.policy === phases.key.policy);
-  $("phase").hidden = !timed;
-  $("phase").textContent = timed ? phases.label(state.frame) : "";
-  if (!timed) return;
-  const field = phases.at(state.frame, (loaded, phase) => {
-    if (state.rules?.policy === loaded.policy && state.frame % phases.period === phase) { state.rules = loaded; draw(); }
-  });
-  if (field) state.rules = field;
-}
-
 function renderRulesInfo() {
   const r = state.rules;
   $("rules-info").textContent = state.rulesNote ||
@@ -396,19 +341,6 @@ async function simulate() {
   }
 }
 
-// Play a kept run: its trajectory, metrics and the arrows of its policy.
-function playRun(entry) {
-  pause();
-  Object.assign(state, {sim: entry.sim, frame: 0, run: 0, errors: []});
-  $("run").replaceChildren(...entry.sim.seeds.map((s, k) => new Option(`${k + 1} (seed ${s})`, String(k))));
-  if ($("policy").value !== entry.sim.policy && [...$("policy").options].some((o) => o.value === entry.sim.policy)) {
-    $("policy").value = entry.sim.policy;
-    loadRules();
-  }
-  renderRuns();
-  renderAll();
-}
-
 $("upload").addEventListener("click", upload);
 $("simulate").addEventListener("click", simulate);
 
@@ -426,47 +358,8 @@ async function loadModels() {
   setStatus(`service ok · ${health.data.maps} maps, ${health.data.models} models stored`, "ok");
 }
 
-// Playback -----------------------------------------------------------------------------------
+// Arrows and keys -----------------------------------------------------------------------------
 
-let last = 0, carry = 0;
-
-function tick(now) {
-  if (!state.playing) return;
-  carry += ((now - last) / 1000) * STEPS_PER_SECOND * Number($("speed").value);
-  last = now;
-  const steps = Math.floor(carry);
-  if (steps > 0) {
-    carry -= steps;
-    state.frame = Math.min(state.sim.steps, state.frame + steps);
-    if (state.frame === state.sim.steps) state.playing = false;
-    renderPlayer();
-    draw();
-  }
-  if (state.playing) requestAnimationFrame(tick);
-}
-
-function play() {
-  if (!state.sim) return;
-  if (state.frame >= state.sim.steps) state.frame = 0;
-  state.playing = true;
-  last = performance.now();
-  carry = 0;
-  renderPlayer();
-  requestAnimationFrame(tick);
-}
-
-function pause() {
-  state.playing = false;
-  renderPlayer();
-}
-
-$("play").addEventListener("click", () => (state.playing ? pause() : play()));
-$("timeline").addEventListener("input", (e) => {
-  state.frame = Number(e.target.value);
-  renderPlayer();
-  draw();
-});
-$("run").addEventListener("change", (e) => { state.run = Number(e.target.value); updateHeatmap(); renderPlayer(); draw(); });
 $("policy").addEventListener("change", () => { if (state.mapId) loadRules(); });
 $("show-rules").addEventListener("change", (e) => { state.showRules = e.target.checked; draw(); });
 $("heading").addEventListener("change", (e) => { state.heading = e.target.value; draw(); });
@@ -497,6 +390,7 @@ function start() {
   canvas.dataset.tool = state.tool;
   // The tools first: their canvas and window handlers run before the Select tool's, as they did.
   mountTools({state, canvas, draw, edited, fit: fitView});
+  mountPlayer({state, phases, draw, loadRules, renderAll});
   mountView({state, canvas, wrap: $("canvas-wrap"), draw, fit: fitView});
   mountSelect({state, canvas, draw, edited});
   mountRuns({state, draw, play: playRun});

@@ -2,21 +2,23 @@
 // see the learned rule as arrows per block, simulate it server-side and play the trajectory.
 //
 // One mutable `state`; every handler changes it, then re-renders the panels and calls draw()
-// (canvas.js), which paints all of it.
+// (canvas.js), which paints all of it. This module owns the state, the side panels, the edit
+// history and the files, and wires the parts: tools.js (drawing), service.js (upload, rules,
+// simulate), player.js (playback), runs.js, library.js, view.js, select.js, record.js.
 
 import {GROUP_COLOURS, HEADING_COLOURS, HEADING_NAMES, PAD, agentsAt, draw, fitView as fit, mount} from "./canvas.js";
 import {request, takeTokenFromAddress} from "./api.js";
-import {checkScenario} from "./checks.js";
 import {History} from "./history.js";
+import {mountLibrary} from "./library.js";
+import {PhaseRules} from "./phase.js";
 import {mountPlayer, pause, play, playRun, renderPlayer} from "./player.js";
 import {mountRecorder} from "./record.js";
-import {addRun, clearRuns, mountRuns} from "./runs.js";
-import {mountSelect} from "./select.js";
-import {mountView, showZoom} from "./view.js";
-import {mountTools, syncInputs} from "./tools.js";
-import {mountLibrary, refreshMaps} from "./library.js";
-import {PhaseRules} from "./phase.js";
+import {clearRuns, mountRuns} from "./runs.js";
 import {dumps, emptyScenario, fromFileData, locate, toFileData} from "./scenario.js";
+import {mountSelect} from "./select.js";
+import {loadModels, loadRules, mountService, renderRulesInfo, showUploaded} from "./service.js";
+import {mountTools, syncInputs} from "./tools.js";
+import {mountView, showZoom} from "./view.js";
 
 const DRAFT_KEY = "traffic-rules.draft";
 
@@ -211,58 +213,6 @@ $("load-json").addEventListener("change", async (event) => {
   }
 });
 
-// Server -------------------------------------------------------------------------------------
-
-// Every 4xx body is {"detail": message} or {"detail": [{loc, msg}, ...]} (server/errors.py).
-function failed({status, data}, what) {
-  const detail = data.detail;
-  if (Array.isArray(detail)) {
-    state.errors = detail.map((d) => ({loc: String(d.loc ?? ""), msg: String(d.msg ?? "")}));
-  } else {
-    const loc = status === 401 || status === 403 ? "token" : "";
-    state.errors = [{loc, msg: String(detail ?? status)}];
-  }
-  $("token").classList.toggle("invalid", status === 401 || status === 403);
-  setStatus(`${what} failed (${status}): ${state.errors.length} problem${state.errors.length > 1 ? "s" : ""}`, "error");
-  renderAll();
-}
-
-async function upload() {
-  const problems = checkScenario(state.scenario);
-  if (problems.length) {  // the server would refuse it with these very words: say so without asking
-    Object.assign(state, {errors: problems});
-    $("map-info").textContent = "not uploaded: the map breaks the server's rules";
-    setStatus(`not uploaded: ${problems.length} problem${problems.length > 1 ? "s" : ""} found before upload`, "error");
-    renderAll();
-    return false;
-  }
-  const body = {map: toFileData(state.scenario)};
-  if ($("rule-model").value) body.model = $("rule-model").value;
-  setStatus("uploading…");
-  const r = await request("POST", "maps", body, true);
-  if (!r.ok) {
-    $("map-info").textContent = "not uploaded: the server refused it";
-    failed(r, "upload");
-    return false;
-  }
-  $("token").classList.remove("invalid");
-  const m = r.data;
-  showUploaded(m);
-  refreshMaps();
-  await loadRules();
-  setStatus(`${m.reused ? "already stored, reused" : "uploaded"} ${m.name}: ${m.kind} ${m.id}`, "ok");
-  renderAll();
-  return true;
-}
-
-function showUploaded(m) {
-  Object.assign(state, {mapId: m.id, mapInfo: m, errors: []});
-  $("map-info").textContent = `map ${m.id} · ${m.blocks} free blocks · ${m.rule} rule` +
-    (m.model ? ` of model ${m.model}` : " (no model registered: arrows show v̄)") +
-    (m.reused ? " · the same map was already stored: reused, not stored again" : "");
-  $("map-info").title = m.model && m.hidden_state_ms !== null ? `hidden states computed in ${m.hidden_state_ms.toFixed(1)} ms` : "";
-}
-
 // A scenario from file data (a shipped scenario, a stored map) replaces the editor's; with a
 // stored map's row it is that uploaded map, ready to simulate.
 async function openFile(data, row) {
@@ -277,90 +227,8 @@ async function openFile(data, row) {
   renderAll();
 }
 
-// The arrows drawn are the rule of the policy chosen to play: the baseline's clamp(v̄), a
-// model's learned rule (the service computes its hidden states for this map); the expert plans
-// per goal and has no such field, so it draws none and says so.
-async function loadRules() {
-  if (!state.mapId) return true;
-  const policy = $("policy").value;
-  if (policy === "expert") {
-    state.rules = null;
-    phases.reset(null);
-    state.rulesNote = "no rule arrows: the expert follows road rules toward each agent's goal, with no v̄ → v rule per block";
-    renderRulesInfo();
-    draw();
-    return true;
-  }
-  // At the step shown: a timed rule's field there (a static rule's is the same at every step).
-  const r = await request("GET", `maps/${state.mapId}/rules?policy=${encodeURIComponent(policy)}&time=${state.frame}`);
-  if (!r.ok) {  // e.g. a model trained for other agents: no arrows, and why, but the map stays usable
-    const d = r.data.detail;
-    state.rules = null;
-    phases.reset(null);
-    state.rulesNote = `no rule arrows for ${policy}: ${Array.isArray(d) ? d.map((e) => e.msg).join("; ") : d}`;
-    renderRulesInfo();
-    draw();
-    return true;
-  }
-  state.rules = {...r.data, policy};
-  state.rulesNote = "";
-  phases.reset(state.rules, state.frame);
-  renderRulesInfo();
-  renderPlayer();
-  draw();
-  return true;
-}
-
-function renderRulesInfo() {
-  const r = state.rules;
-  $("rules-info").textContent = state.rulesNote ||
-    (r ? `arrows: ${r.rule === "learned" ? `learned rule of model ${r.model}` : "baseline (v = v̄, clamped)"}` : "");
-}
-
-async function simulate() {
-  if (!state.mapId && !(await upload())) return;
-  const body = {policy: $("policy").value, runs: Number($("sim-runs").value) || 1,
-                seed: Number($("sim-seed").value) || 0, steps: Number($("sim-steps").value) || undefined};
-  setStatus(`simulating ${body.steps ?? state.scenario.horizon} steps with ${body.policy}…`);
-  $("simulate").disabled = true;
-  try {
-    if (state.rules?.policy !== body.policy || state.rulesNote) await loadRules();
-    const r = await request("POST", `maps/${state.mapId}/simulations`, body);
-    pause();
-    if (!r.ok) {
-      // The old trajectory and metrics belong to another run: gone, so they are not read as this one's.
-      Object.assign(state, {sim: null, frame: 0, run: 0});
-      failed(r, `simulation with ${body.policy}`);
-      return;
-    }
-    playRun(addRun(r.data));
-    setStatus(`simulated ${r.data.steps} steps with ${r.data.policy} in ${r.data.wall_s.toFixed(2)} s`, "ok");
-    renderAll();
-  } finally {
-    $("simulate").disabled = false;
-  }
-}
-
-$("upload").addEventListener("click", upload);
-$("simulate").addEventListener("click", simulate);
-
-async function loadModels() {
-  const health = await request("GET", "health").catch(() => null);
-  if (!health?.ok) { setStatus("the service does not answer", "error"); return; }
-  const models = await request("GET", "models");
-  for (const m of models.ok ? models.data : []) {
-    const label = m.name === m.id ? m.id : `${m.name} (${m.id})`;
-    $("policy").append(new Option(`learned: ${label}${m.period ? ` · timed, every ${m.period} steps` : ""}`, m.id));
-    $("rule-model").append(new Option(label, m.id));
-  }
-  const preferred = health.data.default_model;
-  if (preferred && [...$("policy").options].some((o) => o.value === preferred)) $("policy").value = preferred;
-  setStatus(`service ok · ${health.data.maps} maps, ${health.data.models} models stored`, "ok");
-}
-
 // Arrows and keys -----------------------------------------------------------------------------
 
-$("policy").addEventListener("change", () => { if (state.mapId) loadRules(); });
 $("show-rules").addEventListener("change", (e) => { state.showRules = e.target.checked; draw(); });
 $("heading").addEventListener("change", (e) => { state.heading = e.target.value; draw(); });
 
@@ -390,6 +258,7 @@ function start() {
   canvas.dataset.tool = state.tool;
   // The tools first: their canvas and window handlers run before the Select tool's, as they did.
   mountTools({state, canvas, draw, edited, fit: fitView});
+  mountService({state, phases, status: setStatus, draw, renderAll});
   mountPlayer({state, phases, draw, loadRules, renderAll});
   mountView({state, canvas, wrap: $("canvas-wrap"), draw, fit: fitView});
   mountSelect({state, canvas, draw, edited});

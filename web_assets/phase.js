@@ -2,7 +2,7 @@
 // the phase t mod P, so each phase is fetched once, when playback first shows it
 // (GET maps/{id}/rules?policy=…&time=t), and kept by phase: at most one request per phase and
 // never one per frame. Playback step t is the simulation's step t, the time the server's run
-// asked the rule at. A static rule's one field (app.js loadRules) is left alone.
+// asked the rule at. A static rule's one field (service.js loadRules) is left alone.
 
 const MAX_IN_FLIGHT = 4;  // a fast playback asks a few phases ahead at most, not a burst per frame
 
@@ -13,7 +13,7 @@ export class PhaseRules {
     this.reset(null);
   }
 
-  // A field was loaded at `frame` (app.js loadRules): keep it as its phase's, if the rule is timed.
+  // A field was loaded at `frame` (service.js loadRules): keep it as its phase's, if the rule is timed.
   reset(rules, frame = 0) {
     this.generation += 1;  // answers to an older field's requests are dropped
     this.period = rules?.period ?? null;

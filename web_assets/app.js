@@ -2,23 +2,24 @@
 // see the learned rule as arrows per block, simulate it server-side and play the trajectory.
 //
 // One mutable `state`; every handler changes it, then re-renders the panels and calls draw()
-// (canvas.js), which paints all of it.
+// (canvas.js), which paints all of it. This module owns the state, the side panels, the edit
+// history and the files, and wires the parts: tools.js (drawing), service.js (upload, rules,
+// simulate), player.js (playback), runs.js, library.js, view.js, select.js, record.js.
 
-import {GROUP_COLOURS, HEADING_COLOURS, HEADING_NAMES, PAD, agentsAt, centre, corner, draw, fitView as fit,
-        fromEvent, mount, rect} from "./canvas.js";
-import {checkScenario} from "./checks.js";
+import {GROUP_COLOURS, HEADING_COLOURS, HEADING_NAMES, PAD, agentsAt, draw, fitView as fit, mount} from "./canvas.js";
+import {request, takeTokenFromAddress} from "./api.js";
 import {History} from "./history.js";
-import {mountRecorder} from "./record.js";
-import {addRun, clearRuns, drawPlot, mountRuns, renderRuns, updateHeatmap} from "./runs.js";
-import {mountSelect} from "./select.js";
-import {mountView, showZoom} from "./view.js";
-import {mountLibrary, refreshMaps} from "./library.js";
+import {mountLibrary} from "./library.js";
 import {PhaseRules} from "./phase.js";
-import {METRIC_HELP, formatMetric, meanStd, whyNoR} from "./metrics.js";
+import {mountPlayer, pause, play, playRun, renderPlayer} from "./player.js";
+import {mountRecorder} from "./record.js";
+import {clearRuns, mountRuns} from "./runs.js";
 import {dumps, emptyScenario, fromFileData, locate, toFileData} from "./scenario.js";
+import {mountSelect} from "./select.js";
+import {loadModels, loadRules, mountService, renderRulesInfo, showUploaded} from "./service.js";
+import {mountTools, syncInputs} from "./tools.js";
+import {mountView, showZoom} from "./view.js";
 
-const STEPS_PER_SECOND = 20;    // playback at 1× speed
-const TOKEN_KEY = "traffic-rules.token";
 const DRAFT_KEY = "traffic-rules.draft";
 
 const $ = (id) => document.getElementById(id);
@@ -129,48 +130,6 @@ function renderErrors() {
   }
 }
 
-function renderPlayer() {
-  const sim = state.sim;
-  $("play").disabled = !sim;
-  if (!$("record").textContent.startsWith("recording")) $("record").disabled = !sim;
-  $("timeline").disabled = !sim;
-  $("play").textContent = state.playing ? "❚❚ Pause" : "▶ Play";
-  $("timeline").max = sim ? String(sim.steps) : "0";
-  $("timeline").value = String(state.frame);
-  $("step-counter").textContent = sim ? `step ${state.frame} / ${sim.steps}` : "step – / –";
-  followPhase();
-  $("run-choice").hidden = !sim || sim.seeds.length < 2;
-  const table = $("metrics");
-  table.replaceChildren();
-  $("metrics-note").textContent = "";
-  if (!sim) return;
-  const caption = table.createCaption();
-  caption.textContent = `${sim.policy} · seed ${sim.seeds[state.run]} · ${sim.wall_s.toFixed(2)} s on the server`;
-  const row = (cells, tag, label = "") => {
-    const tr = document.createElement("tr");
-    if (label) tr.dataset.testid = label;
-    for (const c of cells) {
-      const td = document.createElement(tag);
-      td.textContent = c;
-      if (tag === "th" && METRIC_HELP[c]) { td.title = METRIC_HELP[c]; td.dataset.testid = "metric-header"; }
-      tr.append(td);
-    }
-    table.append(tr);
-  };
-  const m = sim.metrics[state.run];
-  const keys = Object.keys(m);
-  row(["", ...keys], "th");
-  row([`run ${state.run + 1}`, ...Object.values(m).map(formatMetric)], "td", "metrics-run");
-  if (sim.metrics.length > 1) {
-    row([`mean ± std (${sim.metrics.length} runs)`, ...keys.map((k) => {
-      const {mean, std} = meanStd(sim.metrics.map((r) => r[k]));
-      return mean === null ? "–" : `${formatMetric(mean)} ± ${formatMetric(std)}`;
-    })], "td", "metrics-mean");
-  }
-  $("metrics-note").textContent = whyNoR(m, state.scenario.horizon);
-  drawPlot();
-}
-
 function renderAll() {
   renderGroups();
   renderErrors();
@@ -226,132 +185,6 @@ const redo = () => travel(edits.redo());
 $("undo").addEventListener("click", undo);
 $("redo").addEventListener("click", redo);
 
-function syncInputs() {
-  const s = state.scenario;
-  $("map-name").value = s.name;
-  $("map-width").value = s.width;
-  $("map-height").value = s.height;
-  $("max-agents").value = s.max_agents;
-  $("horizon").value = s.horizon;
-  $("sim-steps").placeholder = `${s.horizon} (horizon)`;
-  $("agent-radius").value = s.agent.radius;
-  $("agent-vmax").value = s.agent.v_max;
-}
-
-function bindNumber(id, apply) {
-  $(id).addEventListener("change", (event) => {
-    const v = Number(event.target.value);
-    if (event.target.value !== "" && Number.isFinite(v)) apply(v);
-    syncInputs();
-    fitView();
-    edited();
-  });
-}
-
-function deleteAt(p) {
-  const s = state.scenario;
-  for (let k = s.groups.length - 1; k >= 0; k--) {
-    const g = s.groups[k];
-    if ([g.start, g.goal].some((q) => Math.hypot(q[0] - p[0], q[1] - p[1]) < 0.45)) {
-      s.groups.splice(k, 1);
-      return true;
-    }
-  }
-  for (let k = s.obstacles.length - 1; k >= 0; k--) {
-    const [x0, y0, x1, y1] = s.obstacles[k];
-    if (x0 <= p[0] && p[0] <= x1 && y0 <= p[1] && p[1] <= y1) {
-      s.obstacles.splice(k, 1);
-      return true;
-    }
-  }
-  return false;
-}
-
-canvas.addEventListener("contextmenu", (event) => event.preventDefault());
-
-canvas.addEventListener("mousedown", (event) => {
-  const p = fromEvent(event);
-  if (event.button === 2 || state.tool === "erase") {
-    state.pendingStart = null;
-    if (deleteAt(p)) edited(); else draw();
-    return;
-  }
-  if (event.button !== 0) return;
-  if (state.tool === "obstacle") {
-    state.drag = {from: corner(p), to: corner(p), raw: p};
-  } else if (state.tool === "group") {
-    if (!state.pendingStart) {
-      state.pendingStart = centre(p);
-      draw();
-    } else {
-      state.scenario.groups.push({start: state.pendingStart, goal: centre(p)});
-      state.pendingStart = null;
-      edited();
-    }
-  }
-});
-
-canvas.addEventListener("mousemove", (event) => {
-  const p = fromEvent(event);
-  const {width, height} = state.scenario;
-  const inside = p[0] >= 0 && p[0] <= width && p[1] >= 0 && p[1] <= height;
-  $("cursor").textContent = inside ? `x ${p[0].toFixed(2)}, y ${p[1].toFixed(2)} · block (${Math.min(Math.floor(p[0]), width - 1)}, ${Math.min(Math.floor(p[1]), height - 1)})` : "";
-});
-
-canvas.addEventListener("mouseleave", () => { $("cursor").textContent = ""; });
-
-window.addEventListener("mousemove", (event) => {
-  if (!state.drag) return;
-  state.drag.to = corner(fromEvent(event));
-  draw();
-});
-
-window.addEventListener("mouseup", () => {
-  const drag = state.drag;
-  if (!drag) return;
-  state.drag = null;
-  let [x0, y0, x1, y1] = rect(drag.from, drag.to);
-  if (x0 === x1 || y0 === y1) {
-    const moved = drag.from[0] !== drag.to[0] || drag.from[1] !== drag.to[1];
-    if (moved) { draw(); return; }  // a line, not a rectangle
-    [x0, y0] = centre(drag.raw).map((v) => v - 0.5);  // a click fills the block under it
-    [x1, y1] = [x0 + 1, y0 + 1];
-  }
-  state.scenario.obstacles.push([x0, y0, x1, y1]);
-  edited();
-});
-
-const HINTS = {
-  obstacle: "Drag to draw an obstacle (a click fills one block). Right-click deletes.",
-  group: "Click a start, then a goal (snapped to block centres). Esc cancels.",
-  erase: "Click an obstacle, start or goal to delete it.",
-  select: "Drag an obstacle to move it, its edge or corner to resize it, a start or goal to move it. Delete removes the picked obstacle.",
-};
-
-for (const radio of document.querySelectorAll("input[name=tool]")) {
-  radio.addEventListener("change", () => {
-    state.tool = radio.value;
-    state.pendingStart = null;
-    state.selected = null;
-    canvas.dataset.tool = radio.value;
-    $("tool-hint").textContent = HINTS[radio.value];
-    draw();
-  });
-}
-
-$("map-name").addEventListener("change", (e) => { state.scenario.name = e.target.value; edited(); });
-bindNumber("map-width", (v) => { state.scenario.width = Math.round(v); });
-bindNumber("map-height", (v) => { state.scenario.height = Math.round(v); });
-bindNumber("max-agents", (v) => { state.scenario.max_agents = Math.round(v); });
-bindNumber("horizon", (v) => { state.scenario.horizon = Math.round(v); });
-bindNumber("agent-radius", (v) => { state.scenario.agent.radius = v; });
-bindNumber("agent-vmax", (v) => { state.scenario.agent.v_max = v; });
-$("clear").addEventListener("click", () => {
-  Object.assign(state.scenario, {obstacles: [], groups: []});
-  state.pendingStart = null;
-  edited();
-});
-
 // Files --------------------------------------------------------------------------------------
 
 $("save-json").addEventListener("click", () => {
@@ -380,90 +213,6 @@ $("load-json").addEventListener("change", async (event) => {
   }
 });
 
-// Server -------------------------------------------------------------------------------------
-
-// The admin token lives in the page (the field) and this tab's sessionStorage, never in a URL
-// the server sees: a #token= fragment is read once and removed (fragments are not sent).
-function token() {
-  const value = $("token").value.trim();
-  try { sessionStorage.setItem(TOKEN_KEY, value); } catch { /* private mode */ }
-  return value;
-}
-
-function takeTokenFromAddress() {
-  const fragment = new URLSearchParams(location.hash.slice(1));
-  const query = new URLSearchParams(location.search);
-  let stored = "";
-  try { stored = sessionStorage.getItem(TOKEN_KEY) ?? ""; } catch { /* private mode */ }
-  $("token").value = fragment.get("token") ?? stored;
-  if (fragment.has("token")) token();
-  // A ?token= is not used (it has already reached the server, which redacts it from its log),
-  // but it is taken out of the address bar so that it is not bookmarked or shared.
-  if (!fragment.has("token") && !query.has("token")) return;
-  fragment.delete("token");
-  query.delete("token");
-  history.replaceState(null, "", location.pathname + (query.size ? `?${query}` : "") +
-    (fragment.size ? `#${fragment}` : ""));
-}
-
-async function request(method, path, body, admin = false) {
-  const headers = body ? {"Content-Type": "application/json"} : {};
-  if (admin && token()) headers.Authorization = `Bearer ${token()}`;
-  const r = await fetch(path, {method, headers, body: body ? JSON.stringify(body) : undefined});
-  const data = await r.json().catch(() => ({detail: `${r.status} ${r.statusText}`}));
-  return {ok: r.ok, status: r.status, data};
-}
-
-// Every 4xx body is {"detail": message} or {"detail": [{loc, msg}, ...]} (server/errors.py).
-function failed({status, data}, what) {
-  const detail = data.detail;
-  if (Array.isArray(detail)) {
-    state.errors = detail.map((d) => ({loc: String(d.loc ?? ""), msg: String(d.msg ?? "")}));
-  } else {
-    const loc = status === 401 || status === 403 ? "token" : "";
-    state.errors = [{loc, msg: String(detail ?? status)}];
-  }
-  $("token").classList.toggle("invalid", status === 401 || status === 403);
-  setStatus(`${what} failed (${status}): ${state.errors.length} problem${state.errors.length > 1 ? "s" : ""}`, "error");
-  renderAll();
-}
-
-async function upload() {
-  const problems = checkScenario(state.scenario);
-  if (problems.length) {  // the server would refuse it with these very words: say so without asking
-    Object.assign(state, {errors: problems});
-    $("map-info").textContent = "not uploaded: the map breaks the server's rules";
-    setStatus(`not uploaded: ${problems.length} problem${problems.length > 1 ? "s" : ""} found before upload`, "error");
-    renderAll();
-    return false;
-  }
-  const body = {map: toFileData(state.scenario)};
-  if ($("rule-model").value) body.model = $("rule-model").value;
-  setStatus("uploading…");
-  const r = await request("POST", "maps", body, true);
-  if (!r.ok) {
-    $("map-info").textContent = "not uploaded: the server refused it";
-    failed(r, "upload");
-    return false;
-  }
-  $("token").classList.remove("invalid");
-  const m = r.data;
-  showUploaded(m);
-  refreshMaps();
-  await loadRules();
-  setStatus(`${m.reused ? "already stored, reused" : "uploaded"} ${m.name}: ${m.kind} ${m.id}`, "ok");
-  renderAll();
-  return true;
-}
-
-function showUploaded(m) {
-  Object.assign(state, {mapId: m.id, mapInfo: m, errors: []});
-  $("map-info").textContent = `map ${m.id} · ${m.blocks} free blocks · ${m.rule} rule` +
-    (m.model ? ` of model ${m.model}` : " (no model registered: arrows show v̄)") +
-    (m.reused ? " · the same map was already stored: reused, not stored again" : "");
-  $("map-info").title = m.model && m.hidden_state_ms !== null ? `hidden states computed in ${m.hidden_state_ms.toFixed(1)} ms` : "";
-}
-
 // A scenario from file data (a shipped scenario, a stored map) replaces the editor's; with a
 // stored map's row it is that uploaded map, ready to simulate.
 async function openFile(data, row) {
@@ -478,154 +227,8 @@ async function openFile(data, row) {
   renderAll();
 }
 
-// The arrows drawn are the rule of the policy chosen to play: the baseline's clamp(v̄), a
-// model's learned rule (the service computes its hidden states for this map); the expert plans
-// per goal and has no such field, so it draws none and says so.
-async function loadRules() {
-  if (!state.mapId) return true;
-  const policy = $("policy").value;
-  if (policy === "expert") {
-    state.rules = null;
-    phases.reset(null);
-    state.rulesNote = "no rule arrows: the expert follows road rules toward each agent's goal, with no v̄ → v rule per block";
-    renderRulesInfo();
-    draw();
-    return true;
-  }
-  // At the step shown: a timed rule's field there (a static rule's is the same at every step).
-  const r = await request("GET", `maps/${state.mapId}/rules?policy=${encodeURIComponent(policy)}&time=${state.frame}`);
-  if (!r.ok) {  // e.g. a model trained for other agents: no arrows, and why, but the map stays usable
-    const d = r.data.detail;
-    state.rules = null;
-    phases.reset(null);
-    state.rulesNote = `no rule arrows for ${policy}: ${Array.isArray(d) ? d.map((e) => e.msg).join("; ") : d}`;
-    renderRulesInfo();
-    draw();
-    return true;
-  }
-  state.rules = {...r.data, policy};
-  state.rulesNote = "";
-  phases.reset(state.rules, state.frame);
-  renderRulesInfo();
-  renderPlayer();
-  draw();
-  return true;
-}
+// Arrows and keys -----------------------------------------------------------------------------
 
-// A timed rule: draw the field of the playback step's phase (phase.js) and say the phase.
-function followPhase() {
-  const timed = Boolean(phases.period && state.rules?.policy === phases.key.policy);
-  $("phase").hidden = !timed;
-  $("phase").textContent = timed ? phases.label(state.frame) : "";
-  if (!timed) return;
-  const field = phases.at(state.frame, (loaded, phase) => {
-    if (state.rules?.policy === loaded.policy && state.frame % phases.period === phase) { state.rules = loaded; draw(); }
-  });
-  if (field) state.rules = field;
-}
-
-function renderRulesInfo() {
-  const r = state.rules;
-  $("rules-info").textContent = state.rulesNote ||
-    (r ? `arrows: ${r.rule === "learned" ? `learned rule of model ${r.model}` : "baseline (v = v̄, clamped)"}` : "");
-}
-
-async function simulate() {
-  if (!state.mapId && !(await upload())) return;
-  const body = {policy: $("policy").value, runs: Number($("sim-runs").value) || 1,
-                seed: Number($("sim-seed").value) || 0, steps: Number($("sim-steps").value) || undefined};
-  setStatus(`simulating ${body.steps ?? state.scenario.horizon} steps with ${body.policy}…`);
-  $("simulate").disabled = true;
-  try {
-    if (state.rules?.policy !== body.policy || state.rulesNote) await loadRules();
-    const r = await request("POST", `maps/${state.mapId}/simulations`, body);
-    pause();
-    if (!r.ok) {
-      // The old trajectory and metrics belong to another run: gone, so they are not read as this one's.
-      Object.assign(state, {sim: null, frame: 0, run: 0});
-      failed(r, `simulation with ${body.policy}`);
-      return;
-    }
-    playRun(addRun(r.data));
-    setStatus(`simulated ${r.data.steps} steps with ${r.data.policy} in ${r.data.wall_s.toFixed(2)} s`, "ok");
-    renderAll();
-  } finally {
-    $("simulate").disabled = false;
-  }
-}
-
-// Play a kept run: its trajectory, metrics and the arrows of its policy.
-function playRun(entry) {
-  pause();
-  Object.assign(state, {sim: entry.sim, frame: 0, run: 0, errors: []});
-  $("run").replaceChildren(...entry.sim.seeds.map((s, k) => new Option(`${k + 1} (seed ${s})`, String(k))));
-  if ($("policy").value !== entry.sim.policy && [...$("policy").options].some((o) => o.value === entry.sim.policy)) {
-    $("policy").value = entry.sim.policy;
-    loadRules();
-  }
-  renderRuns();
-  renderAll();
-}
-
-$("upload").addEventListener("click", upload);
-$("simulate").addEventListener("click", simulate);
-
-async function loadModels() {
-  const health = await request("GET", "health").catch(() => null);
-  if (!health?.ok) { setStatus("the service does not answer", "error"); return; }
-  const models = await request("GET", "models");
-  for (const m of models.ok ? models.data : []) {
-    const label = m.name === m.id ? m.id : `${m.name} (${m.id})`;
-    $("policy").append(new Option(`learned: ${label}${m.period ? ` · timed, every ${m.period} steps` : ""}`, m.id));
-    $("rule-model").append(new Option(label, m.id));
-  }
-  const preferred = health.data.default_model;
-  if (preferred && [...$("policy").options].some((o) => o.value === preferred)) $("policy").value = preferred;
-  setStatus(`service ok · ${health.data.maps} maps, ${health.data.models} models stored`, "ok");
-}
-
-// Playback -----------------------------------------------------------------------------------
-
-let last = 0, carry = 0;
-
-function tick(now) {
-  if (!state.playing) return;
-  carry += ((now - last) / 1000) * STEPS_PER_SECOND * Number($("speed").value);
-  last = now;
-  const steps = Math.floor(carry);
-  if (steps > 0) {
-    carry -= steps;
-    state.frame = Math.min(state.sim.steps, state.frame + steps);
-    if (state.frame === state.sim.steps) state.playing = false;
-    renderPlayer();
-    draw();
-  }
-  if (state.playing) requestAnimationFrame(tick);
-}
-
-function play() {
-  if (!state.sim) return;
-  if (state.frame >= state.sim.steps) state.frame = 0;
-  state.playing = true;
-  last = performance.now();
-  carry = 0;
-  renderPlayer();
-  requestAnimationFrame(tick);
-}
-
-function pause() {
-  state.playing = false;
-  renderPlayer();
-}
-
-$("play").addEventListener("click", () => (state.playing ? pause() : play()));
-$("timeline").addEventListener("input", (e) => {
-  state.frame = Number(e.target.value);
-  renderPlayer();
-  draw();
-});
-$("run").addEventListener("change", (e) => { state.run = Number(e.target.value); updateHeatmap(); renderPlayer(); draw(); });
-$("policy").addEventListener("change", () => { if (state.mapId) loadRules(); });
 $("show-rules").addEventListener("change", (e) => { state.showRules = e.target.checked; draw(); });
 $("heading").addEventListener("change", (e) => { state.heading = e.target.value; draw(); });
 
@@ -653,6 +256,10 @@ function start() {
     return span;
   }));
   canvas.dataset.tool = state.tool;
+  // The tools first: their canvas and window handlers run before the Select tool's, as they did.
+  mountTools({state, canvas, draw, edited, fit: fitView});
+  mountService({state, phases, status: setStatus, draw, renderAll});
+  mountPlayer({state, phases, draw, loadRules, renderAll});
   mountView({state, canvas, wrap: $("canvas-wrap"), draw, fit: fitView});
   mountSelect({state, canvas, draw, edited});
   mountRuns({state, draw, play: playRun});

@@ -121,3 +121,10 @@ def test_modules_stay_small(module):
     path = MODULES[module]
     lines = len(path.read_text().splitlines())
     assert lines <= MAX_LINES or _kernel_exempt(path), f"{path.relative_to(ROOT)} has {lines} lines (> {MAX_LINES})"
+
+
+@pytest.mark.parametrize("script", sorted(p.name for p in (ROOT / "web_assets").glob("*.js")))
+def test_browser_modules_stay_small(script):
+    """The editor's and viewer's modules keep the same limit (STYLE.md applies to the page too)."""
+    lines = len((ROOT / "web_assets" / script).read_text().splitlines())
+    assert lines <= MAX_LINES, f"web_assets/{script} has {lines} lines (> {MAX_LINES})"

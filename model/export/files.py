@@ -54,7 +54,8 @@ class ExportOptions:
                 raise ValueError(f"{name} must be a positive number, got {value!r}")
 
 
-def _now() -> str:
+def utc_stamp() -> str:
+    """Now, as a VDA 5050 ``timestamp`` (ISO 8601, UTC, milliseconds)."""
     t = datetime.now(timezone.utc)
     return t.strftime("%Y-%m-%dT%H:%M:%S.") + f"{t.microsecond // 1000:03d}Z"
 
@@ -71,7 +72,7 @@ def export(field: RuleField, fmt: str, options: ExportOptions = ExportOptions())
     o = options
     if fmt == "vda5050":
         message = vda5050.zone_set(field, block_size=o.block_size, max_speed=o.max_speed,
-                                   map_id=o.map_id or field.world.spec.name, timestamp=o.timestamp or _now(),
+                                   map_id=o.map_id or field.world.spec.name, timestamp=o.timestamp or utc_stamp(),
                                    manufacturer=o.manufacturer, serial_number=o.serial_number)
         out = {"zone_set.json": (json.dumps(message, indent=1) + "\n").encode()}
     elif fmt == "nav2":
@@ -101,22 +102,20 @@ class TimeNeeded(PolicyError):
     """A timed rule was to be exported without the step to snapshot its field at."""
 
 
-def rule_on(spec, target: str, thresholds: Thresholds = Thresholds(), step: float | None = None) -> RuleField:
-    """The rule ``target`` (``baseline`` or a model directory) read on a map or scenario.
+def policy_on(spec, target: str) -> tuple[World, LearnedPolicy | None, str]:
+    """The world, the policy (None: the baseline) and the label of rule ``target`` on a map or scenario.
 
-    A scenario brings its agents; a plain map takes the radius and speed the model was trained
-    for (the baseline: 0.3 and 0.2, the service's defaults). A timed model is read at ``step``
-    (its field at that time); a static one ignores it.
+    ``target`` is ``baseline`` or a model directory. A scenario brings its agents; a plain map takes
+    the radius and speed the model was trained for (the baseline: 0.3 and 0.2, the service's defaults).
 
     Raises:
-        PolicyError: ``target`` is no model directory, or its weights are refused;
-            :class:`TimeNeeded` for a timed model without ``step``.
+        PolicyError: ``target`` is no model directory, or its weights are refused.
     """
     def world_for(radius: float, v_max: float) -> World:
         return World.for_scenario(spec) if isinstance(spec, Scenario) else World.build(spec, radius, v_max)
 
     if target == "baseline":
-        return read_rule(world_for(0.3, 0.2), None, thresholds, rule="baseline")
+        return world_for(0.3, 0.2), None, "baseline"
     if not Path(target).is_dir():
         raise PolicyError(f"unknown rule {target!r}: use baseline or a model directory (models/rl); "
                           "the expert routes by goal and has no field to export")
@@ -124,8 +123,20 @@ def rule_on(spec, target: str, thresholds: Thresholds = Thresholds(), step: floa
         net, meta = load(target)
     except WeightsError as err:
         raise PolicyError(str(err)) from None
-    if net.config.timed and step is None:
-        raise TimeNeeded(f"{target} is a timed rule (period {net.config.period} steps): its field changes over "
-                         "the cycle, so give the time (a step) to export it at")
     world = world_for(meta.radius, meta.v_max)
-    return read_rule(world, LearnedPolicy(world, net), thresholds, rule=Path(target).name, step=step)
+    return world, LearnedPolicy(world, net), Path(target).name
+
+
+def rule_on(spec, target: str, thresholds: Thresholds = Thresholds(), step: float | None = None) -> RuleField:
+    """The rule ``target`` (``baseline`` or a model directory) read on a map or scenario (:func:`policy_on`).
+
+    A timed model is read at ``step`` (its field at that time); a static one ignores it.
+
+    Raises:
+        PolicyError: as :func:`policy_on`; :class:`TimeNeeded` for a timed model without ``step``.
+    """
+    world, policy, label = policy_on(spec, target)
+    if policy is not None and policy.timed and step is None:
+        raise TimeNeeded(f"{target} is a timed rule (period {policy.net.config.period} steps): its field changes "
+                         "over the cycle, so give the time (a step) to export it at")
+    return read_rule(world, policy, thresholds, rule=label, step=step)

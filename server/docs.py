@@ -58,7 +58,8 @@ A model with a `period` (`GET /models`) is a timed rule: its answers follow the 
 `time mod period`. Requests give `time`, in simulation steps since the map's upload
 (`MapOut.created`); left out, the service clock stands in, `(now − created) × steps_per_second`
 (default 5 steps per second). Answers say the `time` and `period` used. A static rule ignores
-the time. Exports of a timed rule need `time` (a snapshot of that phase).
+the time. Exports of a timed rule need `time` (a snapshot of that phase), or `phases=N` for a
+phase plan of its whole cycle (`schedule.json` and one folder per phase).
 
 ## Units
 

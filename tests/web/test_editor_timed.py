@@ -1,5 +1,10 @@
 """A timed rule in the editor (issue #17): the arrows follow the playback step's phase, fetched once
-per phase; the phase is shown beside the step counter; a static rule shows no phase and is fetched once."""
+per phase; the phase is shown beside the step counter; a static rule shows no phase and is fetched once;
+the whole cycle downloads as a phase plan, and a refused plan is shown, not saved."""
+
+import io
+import json
+import zipfile
 
 import pytest
 
@@ -85,3 +90,30 @@ def test_a_static_rule_shows_no_phase_and_is_fetched_once(page, tmp_path):  # no
         assert not page.get_by_test_id("phase").is_visible()
         assert state(page)["rulesField"] == first
     assert len([u for u in seen if "policy=tiny" in u]) == asked == 1
+
+
+def test_the_whole_cycle_downloads_a_phase_plan_and_a_refused_one_is_shown(page, tmp_path):  # noqa: F811
+    open_scenario(page, tmp_path)
+    page.get_by_test_id("export-format").select_option("vda5050")
+    count = page.get_by_test_id("export-phases")
+    assert not count.is_visible()
+    page.get_by_test_id("export-when").select_option("cycle")
+    count.fill("4")
+    with page.expect_download() as download:
+        page.get_by_test_id("export").click()  # uploads first: the map's rule is the timed default
+    assert download.value.suggested_filename == "plus-vda5050-4-phases.zip"
+    saved = tmp_path / "plan.zip"
+    download.value.save_as(saved)
+    with zipfile.ZipFile(io.BytesIO(saved.read_bytes())) as archive:
+        names = set(archive.namelist())
+        schedule = json.loads(archive.read("schedule.json"))
+    assert names == {"schedule.json"} | {f"phase-0{k}/{f}" for k in range(4) for f in ("zone_set.json", "summary.json")}
+    assert (schedule["period"], schedule["phases"], len(schedule["windows"])) == (PERIOD, 4, 4)
+    note = page.get_by_test_id("export-note")
+    assert note.inner_text().startswith(f"phase plan: 4 windows of {PERIOD // 4} steps")
+    count.fill("1")
+    downloads = []
+    page.on("download", downloads.append)
+    page.get_by_test_id("export").click()
+    page.wait_for_function("document.getElementById('export-note').textContent.startsWith('export refused (422)')")
+    assert "phases" in note.inner_text() and not downloads

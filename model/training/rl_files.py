@@ -66,7 +66,10 @@ def output_hooks(out: str | os.PathLike, config: RLConfig, net: GRNN, dataset: s
 
     def files(state: RLState, report: dict) -> None:
         t = state.es.iteration
-        if t % config.checkpoint_every and t != config.iterations:
+        # Also right after a validation (run before iteration t − 1): a run stopped before its next
+        # checkpoint would otherwise lose that score from history.json and ship the θ selected before it.
+        validated = bool(state.validation) and state.validation[-1]["iteration"] == t - 1
+        if t % config.checkpoint_every and t != config.iterations and not validated:
             return
         save_checkpoint(out / CHECKPOINT_DIR, state, config, net.config)
         record = {"config": config.to_dict(), "dataset": dataset, "reference": state.reference,

@@ -112,6 +112,29 @@ def test_checkpoint_resume_continues_bit_identically(tmp_path, plus_spec):
     assert saved["metrics"]["validated_at"] == whole.best["iteration"]
 
 
+def test_a_validation_is_written_at_once_not_at_the_next_checkpoint(tmp_path, plus_spec):
+    """Stopped one iteration after a validation, long before a checkpoint is due, the directory
+    has that score in history.json and ships the θ it selected."""
+    config = RLConfig(**{**TINY.__dict__, "iterations": 5, "checkpoint_every": 100})
+
+    class Stop(Exception):
+        pass
+
+    def stop_after_three(state, report):
+        if state.es.iteration == 3:
+            raise Stop
+
+    net = _net()
+    with pytest.raises(Stop):
+        train(net, [plus_spec, RING], [plus_spec], config, reference=False,
+              hooks=Hooks(on_iteration=[*output_hooks(tmp_path, config, net, "plus", 0.3, 0.2), stop_after_three]))
+    history = json.loads((tmp_path / "history.json").read_text())
+    assert [v["iteration"] for v in history["validation"]] == [0, 2]
+    assert json.loads((tmp_path / "model.json").read_text())["metrics"]["validated_at"] == history["best"]["iteration"]
+    state, _, _ = load_checkpoint(tmp_path / "checkpoint")
+    assert state.es.iteration == 3 and [v["iteration"] for v in state.validation] == [0, 2]
+
+
 def test_a_checkpoint_of_the_one_scenario_loop_is_refused(tmp_path, plus_spec):
     train(_net(), [plus_spec], [plus_spec], RLConfig(**{**TINY.__dict__, "iterations": 1}), reference=False,
           hooks=Hooks(on_iteration=output_hooks(tmp_path, TINY, _net(), "plus", 0.3, 0.2)))

@@ -76,22 +76,27 @@ def test_iteration_reports_a_scenario_no_candidate_scores(plus_spec):
     assert "1 of 2 scenarios skipped" in report["note"] and report["nonfinite"] == 4
     assert not torch.equal(state.es.theta, theta0)
 
+class _Stop(Exception):
+    pass
+
+
+def _stopped_at(iteration, net, train_set, validation, config, out):
+    """Train with the run-directory hooks into ``out`` and stop the run once ``iteration`` is done."""
+    def stop(state, report):
+        if state.es.iteration == iteration:
+            raise _Stop
+
+    with pytest.raises(_Stop):
+        train(net, train_set, validation, config, reference=False,
+              hooks=Hooks(on_iteration=[*output_hooks(out, config, net, "plus", 0.3, 0.2), stop]))
+
 
 def test_checkpoint_resume_continues_bit_identically(tmp_path, plus_spec):
     """A run killed after iteration 2 and resumed ends where an uninterrupted run ends."""
     whole = train(_net(), [plus_spec, RING], [plus_spec], TINY, reference=False)
 
-    class Kill(Exception):
-        pass
-
-    def die_at_two(state, report):
-        if state.es.iteration == 2:
-            raise Kill
-
     net = _net()
-    with pytest.raises(Kill):
-        train(net, [plus_spec, RING], [plus_spec], TINY, reference=False,
-              hooks=Hooks(on_iteration=[*output_hooks(tmp_path, TINY, net, "plus", 0.3, 0.2), die_at_two]))
+    _stopped_at(2, net, [plus_spec, RING], [plus_spec], TINY, tmp_path)
     state, config, architecture = load_checkpoint(tmp_path / "checkpoint")
     assert state.es.iteration == 2 and config == TINY and architecture == net.config
     resumed = train(GRNN(architecture), [plus_spec, RING], [plus_spec], config, state=state, reference=False,
@@ -117,17 +122,7 @@ def test_a_validation_is_written_at_once_not_at_the_next_checkpoint(tmp_path, pl
     has that score in history.json and ships the θ it selected."""
     config = RLConfig(**{**TINY.__dict__, "iterations": 5, "checkpoint_every": 100})
 
-    class Stop(Exception):
-        pass
-
-    def stop_after_three(state, report):
-        if state.es.iteration == 3:
-            raise Stop
-
-    net = _net()
-    with pytest.raises(Stop):
-        train(net, [plus_spec, RING], [plus_spec], config, reference=False,
-              hooks=Hooks(on_iteration=[*output_hooks(tmp_path, config, net, "plus", 0.3, 0.2), stop_after_three]))
+    _stopped_at(3, _net(), [plus_spec, RING], [plus_spec], config, tmp_path)
     history = json.loads((tmp_path / "history.json").read_text())
     assert [v["iteration"] for v in history["validation"]] == [0, 2]
     assert json.loads((tmp_path / "model.json").read_text())["metrics"]["validated_at"] == history["best"]["iteration"]

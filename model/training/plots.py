@@ -29,7 +29,7 @@ def _validation_panel(ax, x: Sequence, rows: Sequence[dict], reference: dict, wh
     """R_0 / R_∞ of ``rows`` against ``x``, and the reference policies as horizontal lines."""
     for key, label, colour in (("R0", "$R_0$", "tab:red"), ("Rinf", r"$R_\infty$", "tab:blue")):
         ax.plot(x, [r[key] for r in rows], "o-", **style, color=colour, label=f"{label} {who}")
-        for policy, ls in (("expert", "--"), ("baseline", ":")):
+        for policy, ls in (("expert", "--"), ("baseline", ":"), ("guard", "-.")):
             if policy in reference:
                 ax.axhline(reference[policy][key], color=colour, ls=ls, lw=1, label=f"{label} {policy}")
 

@@ -104,6 +104,10 @@ class RLConfig:
         init_from: the model directory the ``"il"`` / ``"rl"`` weights came from.
         warm_steps: Adam steps of the pass-through fit.
         seed: the run's seed (scenario choice, rollout seeds, perturbations, initial weights).
+        guard: a model directory (the rule this run is to replace, e.g. ``models/rl``): scored
+            once on the validation episodes, and the shipped θ is one that falls behind it by
+            at most :data:`~model.training.selection.FAMILY_MARGIN` in every family where any
+            validation does (:func:`~model.training.selection.select`); None: no guard.
     """
 
     iterations: int = 3000
@@ -119,11 +123,12 @@ class RLConfig:
     init_from: str | None = None
     warm_steps: int = 400
     seed: int = 0
+    guard: str | None = None
 
     def __post_init__(self) -> None:
         for f in fields(self):
             value = getattr(self, f.name)
-            if f.name in ("es", "init", "init_from", "curriculum") or (f.name == "horizon" and value is None):
+            if f.name in ("es", "init", "init_from", "curriculum", "guard") or (f.name == "horizon" and value is None):
                 continue
             if not isinstance(value, int) or isinstance(value, bool) or (value < 1 and f.name not in ("seed", "warm_steps")):
                 raise ValueError(f"{f.name} must be a positive integer, got {value!r}")
@@ -243,7 +248,7 @@ def validate(net: GRNN, theta: torch.Tensor | None, scenarios: Sequence[Scenario
              config: RLConfig, policy: str = "learned") -> dict:
     """R_0 / R_∞ (means and stds over scenarios × runs, finite episodes) of θ, or a reference.
 
-    ``per_scenario`` holds ``{"name", "R0", "Rinf"}`` per scenario (finite means over its seeds,
+    ``per_scenario`` holds ``{"name", "family", "R0", "Rinf"}`` per scenario (finite means over its seeds,
     NaN where none is finite), what the do-no-harm check compares.
     """
     seeds = [config.validation_seed + k for k in range(config.validation_runs)]
@@ -251,14 +256,16 @@ def validate(net: GRNN, theta: torch.Tensor | None, scenarios: Sequence[Scenario
     if policy == "learned":  # only then: a new GRNN draws its initial weights from torch's global RNG
         models["learned"] = probe = GRNN(net.config)
         fill_parameters(probe, theta)
-    _, factory = policy_factory(policy, models.get)
+    # Without a learned θ, names resolve as everywhere else (a model directory loads: the guard).
+    _, factory = policy_factory(policy, models.get if models else None)
     metrics, per_scenario = [], []
     for i, scenario in enumerate(scenarios):
         world = worlds[i]
         episodes = rollout(world, with_horizon(scenario, config.horizon), factory(world), seeds).metrics
         metrics += episodes
         scores = validation_scores(episodes)
-        per_scenario.append({"name": scenario.name, "R0": scores["R0"], "Rinf": scores["Rinf"]})
+        per_scenario.append({"name": scenario.name, "family": scenario.family or "", "R0": scores["R0"],
+                             "Rinf": scores["Rinf"]})
     return {**validation_scores(metrics), "per_scenario": per_scenario}
 
 
@@ -313,7 +320,8 @@ def _validate_and_select(state: RLState, net: GRNN, validation: Sequence[Scenari
     t = state.es.iteration
     state.validation.append({"iteration": t, **validate(net, state.es.theta, validation, worlds, config)})
     baseline = state.reference.get("baseline", {}).get("per_scenario")
-    state.best = select(state.validation, baseline)
+    guard = state.reference.get("guard", {}).get("per_scenario") if config.guard else None
+    state.best = select(state.validation, baseline, guard)
     if state.best is not None and state.best["iteration"] == t:
         state.best_theta = state.es.theta.clone()
 
@@ -330,7 +338,8 @@ def train(net: GRNN, train_scenarios: Sequence[Scenario], validation: Sequence[S
         evaluator: the backend; default :class:`InProcessEvaluator`.
         reference: score ``references`` on ``validation`` once (the baseline's scores are what
             do-no-harm compares with).
-        references: the reference policies; the expert is opt-in (its line on the plot only;
+        references: the reference policies (``config.guard``, where set, is scored beside them
+            as ``reference["guard"]``); the expert is opt-in (its line on the plot only;
             RL itself never uses it, and it applies to road maps only).
     """
     if not train_scenarios or not validation:
@@ -344,6 +353,10 @@ def train(net: GRNN, train_scenarios: Sequence[Scenario], validation: Sequence[S
     if reference and not state.reference:
         phase(state.es.iteration, f"reference scores ({', '.join(references)})")
         state.reference = {p: validate(net, None, validation, val_worlds, config, p) for p in references}
+    if config.guard and "guard" not in state.reference:
+        phase(state.es.iteration, f"guard scores ({config.guard})")
+        state.reference["guard"] = {"model": config.guard,
+                                    **validate(net, None, validation, val_worlds, config, config.guard)}
     while state.es.iteration < config.iterations:
         t = state.es.iteration
         if t % config.validate_every == 0 and not any(v["iteration"] == t for v in state.validation):

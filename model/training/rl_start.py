@@ -31,6 +31,12 @@ def fresh_evolution(request: EvolutionRequest) -> tuple[RLConfig, GRNN]:
     options = {k: v for k, v in {"iterations": request.iterations, "seed": request.seed, "horizon": request.horizon,
                                  "scenarios_per_iteration": request.scenarios_per_iteration,
                                  "validation_runs": request.validation_runs}.items() if v is not None}
+    if request.guard is not None:
+        try:  # refused now, not after the warm start and the reference scores
+            load(request.guard)
+        except WeightsError as err:
+            raise RunError(request.guard, str(err)) from None
+        options["guard"] = str(request.guard)
     if request.curriculum not in ("staged", "all"):
         raise RunError(None, f"curriculum must be 'staged' or 'all', got {request.curriculum!r}")
     if request.curriculum == "all":

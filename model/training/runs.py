@@ -98,6 +98,8 @@ class EvolutionRequest(_Request):
             or ``"all"`` (every size from iteration 0, for a run that starts from a trained rule).
         period: train a timed rule (DESIGN §12) with this cycle in steps. From a static model
             (``init`` a directory) the phase weights start at zero, so iteration 0 is that rule.
+        guard: a model directory the shipped θ must not fall behind in any family of the
+            validation set (:func:`~model.training.selection.select`); None: no guard.
     """
 
     scenarios: str = "scenarios/rl_train"
@@ -111,6 +113,7 @@ class EvolutionRequest(_Request):
     validation_runs: int | None = None
     curriculum: str = "staged"
     period: int | None = None
+    guard: str | None = None
 
 
 @dataclass(frozen=True)
@@ -289,11 +292,12 @@ def evolution(request: EvolutionRequest, progress: Progress | None = None) -> Ru
         given = {k: v for k, v in {"seed": request.seed, "horizon": request.horizon,
                                    "population": request.population, "lr": request.lr,
                                    "scenarios_per_iteration": request.scenarios_per_iteration,
-                                   "validation_runs": request.validation_runs}.items() if v is not None}
+                                   "validation_runs": request.validation_runs,
+                                   "guard": request.guard}.items() if v is not None}
         _unchanged(checkpoint, given, {"seed": config.seed, "horizon": config.horizon,
                                        "population": config.es.population, "lr": config.es.lr,
                                        "scenarios_per_iteration": config.scenarios_per_iteration,
-                                       "validation_runs": config.validation_runs})
+                                       "validation_runs": config.validation_runs, "guard": config.guard})
         if request.period is not None and request.period != architecture.period:
             raise RunError(checkpoint, f"the run was started with period {architecture.period}; resume without "
                                        "--period")

@@ -1,12 +1,21 @@
 """Which checkpoint of an ES run ships (DESIGN §9, "RL for every map"): the best on validation
-that does no harm.
+that does no harm, and, where the run names a rule it is to replace, that falls behind it in no
+family.
 
 Do-no-harm: on every validation scenario the candidate's ``R_∞`` (mean over the validation
 seeds) is at least the baseline's on the same episodes minus :data:`HARM_MARGIN`. A scenario the
 baseline leaves unscored (no eligible agent) cannot be judged and is passed over; one the
-baseline scores and the candidate does not (NaN or −inf) fails. Among the validations that pass,
-the best mean ``R_∞`` is selected; if none passes, the best overall, flagged
-``passes_do_no_harm = False``; without baseline scores, the best overall, flagged likewise.
+baseline scores and the candidate does not (NaN or −inf) fails.
+
+Guard (``train-rl --guard MODEL``, DESIGN §12): a site that swaps its rule for a new one expects
+no kind of map to get worse. Per family of the validation set, the candidate's mean ``R_∞`` over
+the family's scenarios is at least the guard rule's on the same episodes minus
+:data:`FAMILY_MARGIN` (the timed-rules issue's 0.02). Only scenarios the guard scores count; one
+of them the candidate does not score puts its family behind.
+
+Among the validations that pass both checks the best mean ``R_∞`` is selected; failing that,
+the best of those that pass the guard; then of those that do no harm; then the best overall.
+The verdict says which checks passed.
 """
 
 from __future__ import annotations
@@ -15,6 +24,12 @@ import math
 from collections.abc import Sequence
 
 HARM_MARGIN = 0.05
+FAMILY_MARGIN = 0.02
+
+
+def _same_scenarios(candidate: Sequence[dict], reference: Sequence[dict]) -> None:
+    if [c["name"] for c in candidate] != [b["name"] for b in reference]:
+        raise ValueError("candidate and reference were validated on different scenarios")
 
 
 def harmed(candidate: Sequence[dict], baseline: Sequence[dict], margin: float = HARM_MARGIN) -> list[str]:
@@ -23,8 +38,7 @@ def harmed(candidate: Sequence[dict], baseline: Sequence[dict], margin: float = 
     Args:
         candidate, baseline: one ``{"name", "Rinf", ...}`` per validation scenario, same order.
     """
-    if [c["name"] for c in candidate] != [b["name"] for b in baseline]:
-        raise ValueError("candidate and baseline were validated on different scenarios")
+    _same_scenarios(candidate, baseline)
     out = []
     for c, b in zip(candidate, baseline):
         if not math.isfinite(b["Rinf"]):
@@ -34,34 +48,73 @@ def harmed(candidate: Sequence[dict], baseline: Sequence[dict], margin: float = 
     return out
 
 
-def select(validations: Sequence[dict], baseline: Sequence[dict] | None) -> dict | None:
+def behind(candidate: Sequence[dict], guard: Sequence[dict], margin: float = FAMILY_MARGIN) -> list[str]:
+    """Families (sorted) whose mean ``R_∞`` is more than ``margin`` below the guard rule's.
+
+    Args:
+        candidate, guard: one ``{"name", "family", "Rinf", ...}`` per validation scenario, same
+            order (a missing ``family`` counts as ``""``).
+    """
+    _same_scenarios(candidate, guard)
+    pairs: dict[str, list[tuple[float, float]]] = {}
+    for c, g in zip(candidate, guard):
+        if math.isfinite(g["Rinf"]):
+            pairs.setdefault(g.get("family") or "", []).append((c["Rinf"], g["Rinf"]))
+    out = []
+    for family, rows in sorted(pairs.items()):
+        mine = [c for c, _ in rows]
+        if not all(math.isfinite(c) for c in mine):
+            out.append(family)
+        elif sum(mine) / len(mine) < sum(g for _, g in rows) / len(rows) - margin:
+            out.append(family)
+    return out
+
+
+def select(validations: Sequence[dict], baseline: Sequence[dict] | None,
+           guard: Sequence[dict] | None = None) -> dict | None:
     """The validation to ship and why.
 
     Args:
         validations: one per validation run, each with ``iteration``, ``Rinf`` (mean) and
             ``per_scenario``.
         baseline: the baseline's ``per_scenario`` on the same episodes, None where not scored.
+        guard: the guard rule's ``per_scenario`` on the same episodes, None without a guard.
 
     Returns:
-        ``{"iteration", "Rinf", "passes_do_no_harm", "harmed", "reason"}``, None when there is no
-        validation with a finite ``Rinf``. Ties go to the earlier iteration.
+        ``{"iteration", "Rinf", "passes_do_no_harm", "harmed", "reason"}`` and, with a guard,
+        ``"passes_guard"`` and ``"behind"`` (families); None when there is no validation with a
+        finite ``Rinf``. Ties go to the earlier iteration.
     """
     judged = []
     for v in validations:
         if not math.isfinite(v["Rinf"]):
             continue
         hurt = None if baseline is None else harmed(v["per_scenario"], baseline)
-        judged.append((v, hurt))
+        late = None if guard is None else behind(v["per_scenario"], guard)
+        judged.append((v, hurt, late))
     if not judged:
         return None
-    passing = [(v, h) for v, h in judged if h == []]
-    pool = passing or judged
-    v, hurt = max(pool, key=lambda vh: (vh[0]["Rinf"], -vh[0]["iteration"]))
-    if baseline is None:
-        reason = "best validation R_inf; no baseline scores, do-no-harm not checked"
-    elif passing:
-        reason = f"best validation R_inf of {len(passing)} of {len(judged)} validations that do no harm"
+    tiers = [("do no harm and fall behind the guard in no family", lambda h, b: h == [] and b == []),
+             ("fall behind the guard in no family", lambda h, b: b == []),
+             ("do no harm", lambda h, b: h == [])]
+    if guard is None:
+        tiers = tiers[2:]
+    for label, ok in tiers:
+        pool = [j for j in judged if ok(j[1], j[2])]
+        if pool:
+            break
     else:
-        reason = "best validation R_inf overall; no validation passes do-no-harm"
-    return {"iteration": v["iteration"], "Rinf": v["Rinf"], "passes_do_no_harm": bool(passing),
-            "harmed": hurt or [], "reason": reason}
+        pool, label = judged, None
+    v, hurt, late = max(pool, key=lambda j: (j[0]["Rinf"], -j[0]["iteration"]))
+    if baseline is None and guard is None:
+        reason = "best validation R_inf; no baseline scores, do-no-harm not checked"
+    elif label is None:
+        reason = "best validation R_inf overall; no validation passes " + (
+            "do-no-harm or the guard" if guard is not None else "do-no-harm")
+    else:
+        reason = f"best validation R_inf of {len(pool)} of {len(judged)} validations that {label}"
+    verdict = {"iteration": v["iteration"], "Rinf": v["Rinf"], "passes_do_no_harm": hurt == [],
+               "harmed": hurt or [], "reason": reason}
+    if guard is not None:
+        verdict |= {"passes_guard": late == [], "behind": late}
+    return verdict

@@ -84,6 +84,9 @@ def add_parsers(sub) -> None:
     p.add_argument("--period", type=positive,
                    help="train a timed rule whose phase input cycles every PERIOD steps (DESIGN §12); with "
                         "--init a static model, iteration 0 answers exactly as that model")
+    p.add_argument("--guard", metavar="MODEL",
+                   help="the rule this run is to replace (e.g. models/rl): the shipped checkpoint is one whose "
+                        "validation R_∞ is at most 0.02 below this model's in every family, where one is")
     p.add_argument("--backend", choices=["inprocess", "ray"],
                    help="where the population is simulated (ray: pip install 'traffic-rules[ray]')")
     p.add_argument("--workers", type=positive, help="Ray workers (--backend ray)")

@@ -13,6 +13,7 @@ from model.training.rl import (
     WORST, InProcessEvaluator, RLConfig, population_fitness, reward, run_iteration, train, initial_state, Hooks,
 )
 from model.training.rl_files import CheckpointFormatError, load_checkpoint, output_hooks
+from model.training.selection import behind
 from model.weights import load
 from sim.maps import parse_scenario
 from tests.model.conftest import PLUS
@@ -178,3 +179,23 @@ def test_ray_backend_gives_the_in_process_update():
     assert [h["reward_mean"] for h in remote.history] == [h["reward_mean"] for h in local.history]
     assert [h["reward_per_scenario"] for h in remote.history] == [h["reward_per_scenario"] for h in local.history]
     assert all(sorted(h["scenarios"]) == ["plus", "plus-b"] for h in local.history)
+
+
+def test_a_guard_is_scored_on_the_validation_episodes_and_judges_the_selection(tmp_path, plus_spec):
+    """The guard rule is scored once, on the episodes θ is validated on: a guard that is θ₀ itself
+    scores what validation 0 scores, so validation 0 passes the guard whatever follows."""
+    from model.weights import ModelMeta, save
+
+    save(tmp_path / "guard", _net(), ModelMeta(radius=0.3, v_max=0.2, method="rl-es"))
+    config = RLConfig(**{**TINY.__dict__, "guard": str(tmp_path / "guard")})
+    state = train(_net(), [plus_spec, RING], [plus_spec, RING], config)
+    guard = state.reference["guard"]
+    assert guard["model"] == str(tmp_path / "guard") and set(state.reference) == {"baseline", "guard"}
+    assert [(p["name"], p["family"]) for p in guard["per_scenario"]] == [("plus", ""), ("plus-b", "rings")]
+    for g, v in zip(guard["per_scenario"], state.validation[0]["per_scenario"], strict=True):
+        assert g["name"] == v["name"] and (g["R0"], g["Rinf"]) == pytest.approx((v["R0"], v["Rinf"]))
+    assert "passes_guard" in state.best and "behind" in state.best
+    passing = [v for v in state.validation if not behind(v["per_scenario"], guard["per_scenario"])]
+    assert state.validation[0] in passing
+    if state.best["passes_guard"]:
+        assert state.best["Rinf"] == max(v["Rinf"] for v in passing)

@@ -152,3 +152,22 @@ def test_validation_runs_set_the_selection_episodes_and_stay_on_resume(tmp_path,
     with pytest.raises(RunError, match="other settings {'validation_runs': 4}"):
         evolution(EvolutionRequest(out=tmp_path / "out", scenarios=train, validation=val, resume=True,
                                    validation_runs=6))
+
+
+def test_a_guard_must_load_and_stays_on_resume(tmp_path, folders):
+    from model.grnn import GRNN, GRNNConfig
+    from model.training.rl import initial_state
+    from model.training.rl_files import save_checkpoint
+    from model.training.rl_start import fresh_evolution
+
+    with pytest.raises(RunError) as err:
+        fresh_evolution(EvolutionRequest(out="o", init="random", guard=str(tmp_path / "nowhere")))
+    assert err.value.path == str(tmp_path / "nowhere")
+    config, _ = fresh_evolution(EvolutionRequest(out="o", iterations=4, init="random", guard="models/rl"))
+    assert config.guard == "models/rl"
+    train, val = folders
+    save_checkpoint(tmp_path / "out" / "checkpoint", initial_state(GRNN(GRNNConfig(k=2)), [], config), config,
+                    GRNNConfig(k=2))
+    with pytest.raises(RunError, match="other settings {'guard': 'models/rl'}"):
+        evolution(EvolutionRequest(out=tmp_path / "out", scenarios=train, validation=val, resume=True,
+                                   guard="models/il"))

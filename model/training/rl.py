@@ -59,6 +59,8 @@ from model.policy import LearnedPolicy
 from model.training.es import ESConfig, ESState, ask, init_state, lr_at, tell
 from model.training.rl_jobs import WORST, Job, Stage, buckets, check_curriculum, combine, default_curriculum
 from model.training.rl_jobs import job_for as _job_for
+from model.training.rl_guard import GuardedEvaluator
+from model.training.rl_guard import weights as guard_weights
 from model.training.scenarios import Worlds, with_horizon
 from model.training.selection import select
 from model.training.warm_start import pass_through_fit
@@ -108,6 +110,9 @@ class RLConfig:
             once on the validation episodes, and the shipped θ is one that falls behind it by
             at most :data:`~model.training.selection.FAMILY_MARGIN` in every family where any
             validation does (:func:`~model.training.selection.select`); None: no guard.
+        guard_weight: λ ≥ 0; above 0 the guard is also rolled out on every training scenario
+            and a scenario where the candidates are behind it counts ``1 + λ`` times in the
+            fitness (:mod:`model.training.rl_guard`); needs ``guard``.
     """
 
     iterations: int = 3000
@@ -124,16 +129,22 @@ class RLConfig:
     warm_steps: int = 400
     seed: int = 0
     guard: str | None = None
+    guard_weight: float = 0.0
 
     def __post_init__(self) -> None:
         for f in fields(self):
             value = getattr(self, f.name)
-            if f.name in ("es", "init", "init_from", "curriculum", "guard") or (f.name == "horizon" and value is None):
+            if f.name in ("es", "init", "init_from", "curriculum", "guard", "guard_weight") or (f.name == "horizon" and value is None):
                 continue
             if not isinstance(value, int) or isinstance(value, bool) or (value < 1 and f.name not in ("seed", "warm_steps")):
                 raise ValueError(f"{f.name} must be a positive integer, got {value!r}")
         if self.init not in ("pass-through", "random", "il", "rl"):
             raise ValueError(f"init must be 'pass-through', 'random', 'il' or 'rl', got {self.init!r}")
+        if not isinstance(self.guard_weight, (int, float)) or isinstance(self.guard_weight, bool) or not (
+                math.isfinite(self.guard_weight) and self.guard_weight >= 0):
+            raise ValueError(f"guard_weight must be a finite number ≥ 0, got {self.guard_weight!r}")
+        if self.guard_weight and self.guard is None:
+            raise ValueError("guard_weight needs a guard: the rule whose rollouts weigh the scenarios")
         if self.es is None:
             object.__setattr__(self, "es", es_schedule(self.iterations))
         stages = default_curriculum(self.iterations) if self.curriculum is None else tuple(self.curriculum)
@@ -292,7 +303,12 @@ def run_iteration(state: RLState, evaluator: Evaluator, train_scenarios: Sequenc
     job = job_for(config, es.iteration, train_scenarios, es.alpha)
     start = time.perf_counter()
     rewards, stats = evaluator(es, job)
-    fitness, skipped = combine(rewards)
+    guard = stats.get("guard_rewards")
+    if config.guard_weight and guard is None:
+        raise ValueError("guard_weight is set but the evaluator does not roll out the guard")
+    weights = None if guard is None else guard_weights(rewards, torch.tensor(guard, dtype=torch.float64),
+                                                       config.guard_weight)
+    fitness, skipped = combine(rewards, weights)
     eps, _ = ask(es, config.es)
     state.es = tell(es, config.es, eps, fitness)
     evaluator.tell(es, fitness)
@@ -307,6 +323,8 @@ def run_iteration(state: RLState, evaluator: Evaluator, train_scenarios: Sequenc
               "skipped": [train_scenarios[job.scenarios[j]].name for j in skipped],
               "nonfinite": int((rewards <= WORST / 2).sum()), "R0_train": stats["R0"], "Rinf_train": stats["Rinf"],
               "collisions": int(stats["collisions"]), "wall_s": time.perf_counter() - start}
+    if guard is not None:  # the guard's R_α per scenario and which scenarios the step leaned on
+        report |= {"guard_reward_per_scenario": guard, "behind_guard": [j for j in range(len(guard)) if weights[j] > 1]}
     if skipped:
         report["note"] = (f"{len(skipped)} of {len(job.scenarios)} scenarios skipped: no candidate has a finite "
                           "reward there (no eligible agent, or R = -inf)")
@@ -348,7 +366,8 @@ def train(net: GRNN, train_scenarios: Sequence[Scenario], validation: Sequence[S
     if state is None:
         phase(0, f"warm start ({config.init})")
         state = initial_state(net, train_scenarios, config)
-    evaluator = evaluator or InProcessEvaluator(net, train_scenarios, config)
+    if evaluator is None:
+        evaluator = (GuardedEvaluator if config.guard_weight else InProcessEvaluator)(net, train_scenarios, config)
     val_worlds = Worlds(validation)
     if reference and not state.reference:
         phase(state.es.iteration, f"reference scores ({', '.join(references)})")

@@ -130,17 +130,19 @@ def job_for(seed: int, iteration: int, families: Sequence[str], bucket: Sequence
     return Job(iteration, tuple(picks), tuple(seeds), alpha)
 
 
-def combine(rewards: torch.Tensor) -> tuple[torch.Tensor, list[int]]:
+def combine(rewards: torch.Tensor, weights: torch.Tensor | None = None) -> tuple[torch.Tensor, list[int]]:
     """One fitness per candidate from per-scenario rewards.
 
     Args:
         rewards: ``[S, B]`` float64, ``R_α`` of candidate k on the iteration's scenario j
             (:data:`WORST` where not finite).
+        weights: ``[S]`` positive weights of the scenarios (the guard's,
+            :func:`model.training.rl_guard.weights`); None: all equal.
 
     Returns:
-        ``(fitness [B] float64, skipped)``: the mean over scored scenarios of the centred ranks
-        (all zeros, hence no step, when every scenario is skipped) and the slots j skipped
-        because no candidate had a finite reward there.
+        ``(fitness [B] float64, skipped)``: the (weighted) mean over scored scenarios of the
+        centred ranks (all zeros, hence no step, when every scenario is skipped) and the slots j
+        skipped because no candidate had a finite reward there.
     """
     if rewards.dim() != 2:
         raise ValueError(f"rewards must be [S, B], got {tuple(rewards.shape)}")
@@ -149,4 +151,7 @@ def combine(rewards: torch.Tensor) -> tuple[torch.Tensor, list[int]]:
     if not scored:
         return torch.zeros(rewards.shape[1], dtype=torch.float64), skipped
     ranks = torch.stack([centered_ranks(rewards[j]) for j in scored])
-    return ranks.mean(0), skipped
+    if weights is None:
+        return ranks.mean(0), skipped
+    w = weights[scored].to(ranks.dtype)
+    return (w[:, None] * ranks).sum(0) / w.sum(), skipped

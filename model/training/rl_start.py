@@ -37,6 +37,12 @@ def fresh_evolution(request: EvolutionRequest) -> tuple[RLConfig, GRNN]:
         except WeightsError as err:
             raise RunError(request.guard, str(err)) from None
         options["guard"] = str(request.guard)
+    if request.guard_weight is not None:
+        options["guard_weight"] = request.guard_weight
+    try:
+        RLConfig(**options)  # refuse a bad guard_weight (or one without a guard) before loading anything
+    except ValueError as err:
+        raise RunError(None, str(err)) from None
     if request.curriculum not in ("staged", "all"):
         raise RunError(None, f"curriculum must be 'staged' or 'all', got {request.curriculum!r}")
     if request.curriculum == "all":

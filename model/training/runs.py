@@ -100,6 +100,8 @@ class EvolutionRequest(_Request):
             (``init`` a directory) the phase weights start at zero, so iteration 0 is that rule.
         guard: a model directory the shipped θ must not fall behind in any family of the
             validation set (:func:`~model.training.selection.select`); None: no guard.
+        guard_weight: λ > 0 also rolls the guard out on the training scenarios and weighs those
+            where the candidates are behind it ``1 + λ`` times (:mod:`model.training.rl_guard`).
     """
 
     scenarios: str = "scenarios/rl_train"
@@ -114,6 +116,7 @@ class EvolutionRequest(_Request):
     curriculum: str = "staged"
     period: int | None = None
     guard: str | None = None
+    guard_weight: float | None = None
 
 
 @dataclass(frozen=True)
@@ -293,11 +296,13 @@ def evolution(request: EvolutionRequest, progress: Progress | None = None) -> Ru
                                    "population": request.population, "lr": request.lr,
                                    "scenarios_per_iteration": request.scenarios_per_iteration,
                                    "validation_runs": request.validation_runs,
-                                   "guard": request.guard}.items() if v is not None}
+                                   "guard": request.guard, "guard_weight": request.guard_weight}.items()
+                 if v is not None}
         _unchanged(checkpoint, given, {"seed": config.seed, "horizon": config.horizon,
                                        "population": config.es.population, "lr": config.es.lr,
                                        "scenarios_per_iteration": config.scenarios_per_iteration,
-                                       "validation_runs": config.validation_runs, "guard": config.guard})
+                                       "validation_runs": config.validation_runs, "guard": config.guard,
+                                       "guard_weight": config.guard_weight})
         if request.period is not None and request.period != architecture.period:
             raise RunError(checkpoint, f"the run was started with period {architecture.period}; resume without "
                                        "--period")
@@ -310,6 +315,9 @@ def evolution(request: EvolutionRequest, progress: Progress | None = None) -> Ru
     evaluator = None
     if request.backend == "ray":
         from model.training.rl_ray import RayEvaluator
+
+        if config.guard_weight:
+            raise RunError(None, "--guard-weight runs in process only; leave out --backend ray")
 
         evaluator = RayEvaluator(net, train_set, config, workers=request.workers)
 

@@ -87,6 +87,9 @@ def add_parsers(sub) -> None:
     p.add_argument("--guard", metavar="MODEL",
                    help="the rule this run is to replace (e.g. models/rl): the shipped checkpoint is one whose "
                         "validation R_∞ is at most 0.02 below this model's in every family, where one is")
+    p.add_argument("--guard-weight", type=float, metavar="LAMBDA",
+                   help="with --guard: roll the guard out on every training scenario too, and count a scenario "
+                        "where the candidates are behind it 1 + LAMBDA times in the fitness (default 0: off)")
     p.add_argument("--backend", choices=["inprocess", "ray"],
                    help="where the population is simulated (ray: pip install 'traffic-rules[ray]')")
     p.add_argument("--workers", type=positive, help="Ray workers (--backend ray)")

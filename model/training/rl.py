@@ -25,6 +25,10 @@ separate, labelled variant (``init="il"`` in the saved config, method ``rl-es-fr
 Continuing from the weights of an earlier pure ES run (``init="rl"``, e.g. the v1 rule on the
 new sets) stays pure RL: no expert ever shaped those weights; the source is ``init_from``.
 
+With a guard (``config.guard``, the rule the run is to replace) selection also keeps the
+shipped θ within 0.02 of it in every validation family, and ``config.guard_weight`` makes step 4
+weigh the scenarios where the candidates are behind it (:mod:`model.training.rl_guard`).
+
 Backends evaluate step 3: :class:`InProcessEvaluator` (default) or, in :mod:`model.training.rl_ray`, Ray
 actors that each hold a replica of the ES state, regenerate their share of the perturbations
 from ``(seed, t, k)`` and receive only the fitness vector to apply the same ``tell``.
@@ -134,7 +138,8 @@ class RLConfig:
     def __post_init__(self) -> None:
         for f in fields(self):
             value = getattr(self, f.name)
-            if f.name in ("es", "init", "init_from", "curriculum", "guard", "guard_weight") or (f.name == "horizon" and value is None):
+            if f.name in ("es", "init", "init_from", "curriculum", "guard", "guard_weight") or (
+                    f.name == "horizon" and value is None):
                 continue
             if not isinstance(value, int) or isinstance(value, bool) or (value < 1 and f.name not in ("seed", "warm_steps")):
                 raise ValueError(f"{f.name} must be a positive integer, got {value!r}")
@@ -353,7 +358,8 @@ def train(net: GRNN, train_scenarios: Sequence[Scenario], validation: Sequence[S
         net: gives the architecture (and, for ``init="il"`` or ``"rl"``, the starting weights).
         validation: held-out scenarios θ is scored on every ``validate_every`` iterations (and at
             the end); kept apart from both the training and the test set.
-        evaluator: the backend; default :class:`InProcessEvaluator`.
+        evaluator: the backend; default :class:`InProcessEvaluator`, or with ``config.guard_weight``
+            :class:`~model.training.rl_guard.GuardedEvaluator` (the guard rolled out beside the candidates).
         reference: score ``references`` on ``validation`` once (the baseline's scores are what
             do-no-harm compares with).
         references: the reference policies (``config.guard``, where set, is scored beside them

@@ -4,8 +4,10 @@ Selection alone (:mod:`model.training.selection`) can only pick among the θ a r
 one of them is behind the guard in some family, nothing passes. This module makes the step itself
 mind the guard: every iteration the guard rule is rolled out beside the candidates, on each of the
 job's scenarios with that scenario's seed (common random numbers, one more environment in the
-batch of ``B``), and a scenario where the candidates' mean ``R_α`` (≈ θ's own) is below the
-guard's counts ``1 + λ`` times in the fitness instead of once. So the step leans toward the maps
+batch of ``B``), and a scenario where the candidates' mean ``R_α`` is below the guard's counts
+``1 + λ`` times in the fitness instead of once. The candidates' mean estimates the
+Gaussian-smoothed reward ``E[R(θ + σε)]`` that ES climbs, not θ's own: perturbed rules are a
+little worse on average, so a scenario where θ is level with the guard tends to count as behind. So the step leans toward the maps
 where the run is doing harm, whichever family they are in, and never uses anything but rollouts
 of RL rules on training scenarios: no expert, no validation or test map.
 

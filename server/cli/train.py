@@ -1,4 +1,5 @@
-"""Training commands: ``train-il`` (DAgger) and ``train-rl`` (evolution strategies).
+"""Training commands: ``train-il`` (DAgger), ``train-rl`` (evolution strategies) and ``blend``
+(a rule between two trained ones).
 
 Each builds a request of :mod:`model.training.runs` from its flags and runs it in this process
 with :func:`server.worker.run`, which the service's job worker runs too: one set of rules for
@@ -11,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 from dataclasses import fields
+from pathlib import Path
 
 from server.cli.common import positive
 
@@ -33,6 +35,27 @@ def cmd_train_rl(args: argparse.Namespace) -> int:
     from server.worker import run
 
     return run(_request(EvolutionRequest, args))
+
+
+def cmd_blend(args: argparse.Namespace) -> int:
+    import sys
+
+    from model.training.blend import blend
+    from model.weights import SIDECAR_FILE, save
+    from server.cli.common import EXIT_INVALID
+
+    out = Path(args.out)
+    if (out / SIDECAR_FILE).exists():  # never overwrite a model someone saved
+        print(f"{out}: holds a model already; choose another --out", file=sys.stderr)
+        return EXIT_INVALID
+    try:
+        net, meta = blend(args.start, args.end, args.weight)
+    except ValueError as err:  # WeightsError is one: it names the file
+        print(f"blend: {err}", file=sys.stderr)
+        return EXIT_INVALID
+    save(out, net, meta)
+    print(f"wrote {out}: (1 - {args.weight}) x {args.start} + {args.weight} x {args.end} ({meta.method})")
+    return 0
 
 
 def _run_directory(p, validation_help: str) -> None:
@@ -95,3 +118,11 @@ def add_parsers(sub) -> None:
     p.add_argument("--workers", type=positive, help="Ray workers (--backend ray)")
     _seed_and_threads(p)
     p.set_defaults(run=cmd_train_rl)
+
+    p = sub.add_parser("blend", help="a rule between two: (1 - W) x FROM + W x TO in weight space (a static FROM "
+                                     "of a timed TO gains zero phase weights)")
+    p.add_argument("start", metavar="FROM", help="model directory at W = 0 (e.g. models/rl)")
+    p.add_argument("end", metavar="TO", help="model directory at W = 1 (e.g. models/rl_timed)")
+    p.add_argument("--weight", type=float, required=True, help="W in [0, 1]")
+    p.add_argument("--out", required=True, help="model directory to write (must not hold a model)")
+    p.set_defaults(run=cmd_blend)

@@ -95,7 +95,7 @@ def family_of(scenario: Scenario) -> str:
     return scenario.family or UNLABELLED
 
 
-def _family_order(families) -> list[str]:
+def family_order(families) -> list[str]:
     """Sorted, with the unlabelled group last."""
     return sorted(set(families), key=lambda f: (f == UNLABELLED, f))
 
@@ -138,7 +138,7 @@ def evaluate(
         summary["wall_s"] = wall[name]
         out["policies"][name] = summary
         out["per_scenario"][name] = {k: [m.as_dict() for m in v] for k, v in per[name].items()}
-    for family in _family_order(out["scenario_families"].values()):
+    for family in family_order(out["scenario_families"].values()):
         names = [s for s, f in out["scenario_families"].items() if f == family]
         out["families"][family] = {p: summarise({s: per[p][s] for s in names}) for p in policies}
     return out

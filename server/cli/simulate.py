@@ -1,4 +1,5 @@
-"""Simulation commands: ``simulate`` (one scenario, seeded runs) and ``evaluate`` (Table I over a set)."""
+"""Simulation commands: ``simulate`` (one scenario, seeded runs), ``evaluate`` (Table I over a set)
+and ``choose`` (a site trial: per map, the candidate rule that did best there, :mod:`sim.trial`)."""
 
 from __future__ import annotations
 
@@ -97,6 +98,58 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_choose(args: argparse.Namespace) -> int:
+    from sim.evaluate import EvaluationError, report
+    from sim.trial import choose, compose
+
+    try:
+        trial = _result(args.trial)
+        choice = choose(trial, args.candidates.split(","))
+        print(f"trial {args.trial}: seeds {trial['seed']}..{trial['seed'] + trial['runs'] - 1}")
+        for scenario, c in choice.items():
+            scores = ", ".join(f"{k} {v:.3f}" for k, v in c["Rinf"].items())
+            print(f"{scenario}: {c['chosen']}  (R_inf {scores})")
+        counts = {k: sum(c["chosen"] == k for c in choice.values()) for k in args.candidates.split(",")}
+        print("chosen: " + ", ".join(f"{k} {n}" for k, n in counts.items()))
+        if not args.evaluation:
+            return 0
+        evaluation = _merged([_result(f) for f in args.evaluation])
+        composed = compose(evaluation, trial, choice, args.label)
+    except (OSError, ValueError) as err:  # EvaluationError and JSONDecodeError are ValueErrors
+        print(f"error: {err}", file=sys.stderr)
+        return EXIT_INVALID
+    print(report(composed, by="family"))
+    if args.json:
+        Path(args.json).write_text(json.dumps(composed, indent=1))
+    return 0
+
+
+def _result(path: str) -> dict:
+    """An ``evaluate --json`` result, or EvaluationError naming the file and what it lacks."""
+    from sim.evaluate import EvaluationError
+
+    try:
+        data = json.loads(Path(path).read_text())
+    except json.JSONDecodeError as err:
+        raise EvaluationError(f"{path}: not JSON ({err})") from None
+    missing = [k for k in ("scenarios", "scenario_families", "runs", "seed", "per_scenario")
+               if not isinstance(data, dict) or k not in data]
+    if missing:
+        raise EvaluationError(f"{path}: not a traffic-rules evaluate --json result (no {', '.join(missing)})")
+    return data
+
+
+def _merged(results: list[dict]) -> dict:
+    """One evaluation result from several of the same scenarios, runs and seed (their policies side by side)."""
+    from sim.evaluate import EvaluationError
+
+    first = results[0]
+    for r in results[1:]:
+        if (r["scenarios"], r["runs"], r["seed"]) != (first["scenarios"], first["runs"], first["seed"]):
+            raise EvaluationError("the evaluation files differ in their scenarios, runs or seed")
+    return {**first, "per_scenario": {k: v for r in results for k, v in r["per_scenario"].items()}}
+
+
 def add_parsers(sub) -> None:
     p = sub.add_parser("simulate", help="run a scenario with a policy and print the metrics")
     p.add_argument("scenario")
@@ -119,3 +172,14 @@ def add_parsers(sub) -> None:
     p.add_argument("--json", metavar="OUT", help="write all results as JSON to OUT (per-family summaries always)")
     p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     p.set_defaults(run=cmd_evaluate)
+
+    p = sub.add_parser("choose", help="a site trial: per scenario, the candidate rule with the best R_inf in a "
+                                      "trial evaluation (evaluate --seed 100000 --runs K)")
+    p.add_argument("trial", help="JSON of evaluate --json on the trial seeds")
+    p.add_argument("--candidates", required=True, help="comma-separated policy names of the trial, simplest "
+                                                       "first (ties and unscored maps go to the first)")
+    p.add_argument("--evaluation", nargs="+", metavar="JSON", help="evaluate --json results on other seeds: "
+                   "score the choice there (each scenario plays its chosen rule's episodes)")
+    p.add_argument("--label", default="trial", help="the composed policy's name (default trial)")
+    p.add_argument("--json", metavar="OUT", help="write the composed result as JSON to OUT")
+    p.set_defaults(run=cmd_choose)

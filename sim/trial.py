@@ -25,20 +25,24 @@ def _mean_rinf(episodes: Sequence[dict]) -> float:
     return sum(values) / len(values) if values else math.nan
 
 
-def choose(trial: dict, candidates: Sequence[str]) -> dict[str, dict]:
+def choose(trial: dict, candidates: Sequence[str], margin: float = 0.0) -> dict[str, dict]:
     """Per scenario of a trial evaluation, the candidate to serve.
 
-    The best mean R_∞ over the candidate's scored trial episodes wins; ties go to the earlier
-    candidate, and so does a scenario where none is scored (list the simplest rule first).
+    The best mean R_∞ over the candidate's scored trial episodes wins, where a later candidate
+    must beat the pick so far by more than ``margin`` (a few trial seeds are noisy; the margin
+    keeps the simpler rule unless another is clearly better); ties go to the earlier candidate,
+    and so does a scenario where none is scored (list the simplest rule first).
 
     Returns:
-        ``{scenario: {"chosen": name, "Rinf": {name: mean R_∞ (NaN where unscored)}}}``.
+        ``{scenario: {"chosen": name, "Rinf": {name: mean R_∞ (NaN where unscored)}, "margin"}}``.
 
     Raises:
         EvaluationError: no candidates, or one the trial did not evaluate.
     """
     if not candidates:
         raise EvaluationError("choose needs at least one candidate")
+    if not (math.isfinite(margin) and margin >= 0):
+        raise EvaluationError(f"margin must be a finite number ≥ 0, got {margin}")
     missing = [c for c in candidates if c not in trial["per_scenario"]]
     if missing:
         raise EvaluationError(f"the trial did not evaluate {', '.join(missing)}; it has "
@@ -48,9 +52,9 @@ def choose(trial: dict, candidates: Sequence[str]) -> dict[str, dict]:
         scores = {c: _mean_rinf(trial["per_scenario"][c][scenario]) for c in candidates}
         best = candidates[0]
         for c in candidates[1:]:
-            if math.isfinite(scores[c]) and not scores[c] <= scores[best]:  # NaN never wins, ties stay
+            if math.isfinite(scores[c]) and not scores[c] <= scores[best] + margin:  # NaN never wins, ties stay
                 best = c
-        out[scenario] = {"chosen": best, "Rinf": scores}
+        out[scenario] = {"chosen": best, "Rinf": scores, "margin": margin}
     return out
 
 
@@ -86,4 +90,5 @@ def compose(evaluation: dict, trial: dict, choice: dict[str, dict], label: str) 
             "runs": evaluation["runs"], "seed": evaluation["seed"], "per_scenario": {label: per},
             "choice": {s: choice[s]["chosen"] for s in evaluation["scenarios"]},
             "trial": {"seed": trial["seed"], "runs": trial["runs"],
-                      "candidates": list(next(iter(choice.values()))["Rinf"])}}
+                      "candidates": list(next(iter(choice.values()))["Rinf"]),
+                      "margin": next(iter(choice.values()))["margin"]}}

@@ -104,7 +104,7 @@ def cmd_choose(args: argparse.Namespace) -> int:
 
     try:
         trial = _result(args.trial)
-        choice = choose(trial, args.candidates.split(","))
+        choice = choose(trial, args.candidates.split(","), args.margin)
         print(f"trial {args.trial}: seeds {trial['seed']}..{trial['seed'] + trial['runs'] - 1}")
         for scenario, c in choice.items():
             scores = ", ".join(f"{k} {v:.3f}" for k, v in c["Rinf"].items())
@@ -180,6 +180,8 @@ def add_parsers(sub) -> None:
                                                        "first (ties and unscored maps go to the first)")
     p.add_argument("--evaluation", nargs="+", metavar="JSON", help="evaluate --json results on other seeds: "
                    "score the choice there (each scenario plays its chosen rule's episodes)")
+    p.add_argument("--margin", type=float, default=0.0, help="a later candidate must beat the pick so far by more "
+                                                             "than this R_inf on the trial (default 0)")
     p.add_argument("--label", default="trial", help="the composed policy's name (default trial)")
     p.add_argument("--json", metavar="OUT", help="write the composed result as JSON to OUT")
     p.set_defaults(run=cmd_choose)

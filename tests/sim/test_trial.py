@@ -32,6 +32,14 @@ def test_the_best_trial_mean_wins_ties_go_first_and_nan_never_wins():
     assert choose(TRIAL, ["c", "a"])["halls-0"]["chosen"] == "c"  # none scored: the first
     with pytest.raises(EvaluationError, match="did not evaluate d"):
         choose(TRIAL, ["a", "d"])
+    # A margin keeps the earlier pick unless a later one is clearly better: b's 0.3 over a's 0.1 is
+    # more than 0.15 (b wins), c's 0.2 over a's 0.1 on rooms-1 would not be.
+    assert {s: c["chosen"] for s, c in choose(TRIAL, ["a", "b"], margin=0.15).items()} == {
+        "rooms-0": "a", "rooms-1": "b", "halls-0": "b"}
+    assert choose(TRIAL, ["a", "c"], margin=0.15)["rooms-1"]["chosen"] == "a"
+    assert choose(TRIAL, ["a", "c"])["rooms-1"]["chosen"] == "c"
+    with pytest.raises(EvaluationError, match="margin must be"):
+        choose(TRIAL, ["a", "b"], margin=-1)
 
 
 def test_the_composed_policy_plays_the_chosen_rules_episodes_on_unseen_seeds():
@@ -42,7 +50,7 @@ def test_the_composed_policy_plays_the_chosen_rules_episodes_on_unseen_seeds():
     assert composed["per_scenario"]["trial"]["rooms-1"] == evaluation["per_scenario"]["b"]["rooms-1"]
     assert composed["policies"]["trial"]["Rinf"]["mean"] == pytest.approx((0.7 + 0.6 + 0.2) / 3)
     assert composed["families"]["rooms"]["trial"]["Rinf"]["mean"] == pytest.approx(0.65)
-    assert composed["trial"] == {"seed": 100_000, "runs": 2, "candidates": ["a", "b"]}
+    assert composed["trial"] == {"seed": 100_000, "runs": 2, "candidates": ["a", "b"], "margin": 0.0}
     with pytest.raises(EvaluationError, match="overlap the trial's 100000..100001"):
         compose({**evaluation, "seed": 99_999}, TRIAL, choose(TRIAL, ["a", "b"]), "trial")
     with pytest.raises(EvaluationError, match="rooms-1: the evaluation has no episodes of b"):

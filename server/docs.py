@@ -94,6 +94,7 @@ _LOCATED = {
     "/maps": ("obstacles[3]", "corner (4.5, 2) is not on the block grid"),
     "/maps/{map_id}/velocities": ("agents[0]", "Value error, give exactly one of 'goal' and 'tentative_velocity'"),
     "/maps/{map_id}/simulations": ("runs", "Input should be greater than or equal to 1"),
+    "/maps/{map_id}/trial": ("candidates", "unknown policy 'nope': 'baseline', 'expert' or a registered model id"),
     "/models": ("model.json", "'architecture' must be a JSON object"),
     "/jobs": ("validation", "must be kept apart from the training scenarios"),
 }

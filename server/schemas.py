@@ -190,6 +190,38 @@ class SimulationIn(BaseModel):
     steps: int | None = Field(None, ge=1, description="horizon, in simulation steps; default: the scenario's")
 
 
+class TrialIn(BaseModel):
+    model_config = ConfigDict(extra="forbid", json_schema_extra={"examples": [
+        {"candidates": ["rl", "rl_timed"], "runs": 4, "seed": 100000, "margin": 0.02}]})
+
+    candidates: list[Annotated[str, Field(max_length=100)]] = Field(
+        min_length=1, max_length=4, description="policies to try, simplest first: 'baseline', 'expert' or model "
+                                                "ids; ties and maps where none is scored go to the first")
+    runs: int = Field(4, ge=1, description="trial seeds per candidate (all candidates share them)")
+    seed: int = Field(100_000, ge=0, le=2**31 - 1, description="first trial seed; keep trial seeds apart from "
+                                                               "the seeds you judge the choice on")
+    margin: float = Field(0.02, ge=0, le=1, description="a later candidate must beat the pick so far by more "
+                                                        "than this mean R_inf")
+    steps: int | None = Field(None, ge=1, description="horizon, in simulation steps; default: the scenario's")
+
+
+class TrialScoreOut(BaseModel):
+    policy: str = Field(description="the candidate")
+    Rinf: float | None = Field(description="mean R_inf over the scored trial episodes; null when none is scored")
+    R0: float | None = Field(description="mean R_0 over the scored trial episodes")
+    delivered_per_1k: float = Field(description="mean agents delivered per 1,000 steps")
+    scored: int = Field(description="trial episodes with a finite R (of runs)")
+
+
+class TrialOut(BaseModel):
+    map: str = Field(description="the map's id")
+    chosen: str = Field(description="the candidate to serve on this map")
+    scores: list[TrialScoreOut] = Field(description="one per candidate, in the order given")
+    seeds: list[int] = Field(description="the trial seeds every candidate ran with")
+    steps: int = Field(description="simulated steps per run")
+    margin: float = Field(description="the margin a later candidate had to clear, in R_inf")
+
+
 class TrajectoryOut(BaseModel):
     positions: list[list[list[Vec2]]] = Field(description="[steps + 1][runs][agent slots] positions (x, y), in blocks")
     alive: list[list[list[bool]]] = Field(description="[steps + 1][runs][agent slots]: whether the slot holds an agent")

@@ -1,6 +1,8 @@
-"""Server-side simulation of a stored scenario with the shared ``rollout`` (DESIGN §7).
+"""Server-side simulation of a stored scenario with the shared ``rollout`` (DESIGN §7), and the
+site trial (:func:`run_trial`, :mod:`sim.trial`): which candidate rule the map should get.
 
-:func:`check_budget` runs in the request; :func:`run_simulation` is CPU-bound and runs in the
+:func:`check_budget` runs in the request; :func:`run_simulation` and :func:`run_trial` are
+CPU-bound and run in the
 service's worker pool, never on the event loop. Each run builds its own world, so concurrent
 simulations share nothing mutable with the velocity queries.
 """
@@ -18,6 +20,7 @@ from server.services.models import ModelRegistry
 from server.settings import Settings
 from sim.episode import EpisodeConfig, rollout
 from sim.maps import Scenario
+from sim.trial import choose
 from sim.world import World
 
 
@@ -79,3 +82,50 @@ def run_simulation(spec: Scenario, policy: str, runs: int, seed: int, horizon: i
         "counts": {"alive": t.alive.sum(-1).astype(int).tolist(), "delivered": t.delivered.astype(int).tolist(),
                    "stuck": t.stuck.astype(int).tolist()},
     }
+
+
+def check_trial(spec, candidates: list[str], runs: int, steps: int | None, settings: Settings,
+                models: ModelRegistry) -> int:
+    """The horizon of a trial, after the simulation limits (for the trial's runs of one candidate
+    and for all candidates together) and the names (each known, none twice).
+
+    Raises:
+        Invalid: no groups, a candidate repeated or unknown. TooLarge: past a limit.
+    """
+    horizon = check_budget(spec, runs, steps, settings)
+    cost = len(candidates) * runs * spec.max_agents * horizon
+    if cost > settings.max_simulation_agent_steps:
+        raise TooLarge([("candidates", f"candidates × runs × max_agents × steps = {len(candidates)} × {runs} × "
+                                       f"{spec.max_agents} × {horizon} = {cost} exceeds the limit "
+                                       f"{settings.max_simulation_agent_steps}")])
+    twice = sorted({c for c in candidates if candidates.count(c) > 1})
+    if twice:
+        raise Invalid([("candidates", f"each candidate once; repeated: {', '.join(twice)}")])
+    for name in candidates:  # resolved by name only, before anything is simulated
+        if name not in ("baseline", "expert") and models.lookup(name) is None:
+            raise Invalid([("candidates", f"unknown policy {name!r}: 'baseline', 'expert' or a registered model id")])
+    return horizon
+
+
+def run_trial(spec: Scenario, candidates: list[str], runs: int, seed: int, horizon: int, margin: float,
+              models: ModelRegistry) -> dict:
+    """Roll every candidate out on the map with the same ``runs`` trial seeds and choose one.
+
+    Returns:
+        ``{"chosen", "scores": [{"policy", "Rinf", "R0", "delivered_per_1k", "scored"}], "seeds",
+        "steps", "margin"}`` (means over the scored episodes; None where none is scored).
+    """
+    spec = spec.model_copy(update={"horizon": horizon})
+    world = World.for_scenario(spec)
+    seeds = [seed + k for k in range(runs)]
+    episodes = {name: rollout(world, spec, _policy(name, world, models), seeds=seeds).metrics for name in candidates}
+    trial = {"scenarios": [spec.name], "per_scenario": {n: {spec.name: [m.as_dict() for m in ms]}
+                                                        for n, ms in episodes.items()}}
+    chosen = choose(trial, candidates, margin)[spec.name]["chosen"]
+    scores = []
+    for name, ms in episodes.items():
+        scored = [m for m in ms if m.status == "scored"]
+        mean = (lambda xs: _finite(float(np.mean(xs))) if xs else None)
+        scores.append({"policy": name, "Rinf": mean([m.Rinf for m in scored]), "R0": mean([m.R0 for m in scored]),
+                       "delivered_per_1k": float(np.mean([m.delivered_per_1k for m in ms])), "scored": len(scored)})
+    return {"chosen": chosen, "scores": scores, "seeds": seeds, "steps": horizon, "margin": margin}

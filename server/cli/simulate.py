@@ -103,9 +103,9 @@ def cmd_choose(args: argparse.Namespace) -> int:
     from sim.trial import choose, compose
 
     try:
-        trial = _result(args.trial)
+        trial = _merged([_result(f) for f in args.trial])
         choice = choose(trial, args.candidates.split(","), args.margin)
-        print(f"trial {args.trial}: seeds {trial['seed']}..{trial['seed'] + trial['runs'] - 1}")
+        print(f"trial {', '.join(args.trial)}: seeds {trial['seed']}..{trial['seed'] + trial['runs'] - 1}")
         for scenario, c in choice.items():
             scores = ", ".join(f"{k} {v:.3f}" for k, v in c["Rinf"].items())
             print(f"{scenario}: {c['chosen']}  (R_inf {scores})")
@@ -175,7 +175,8 @@ def add_parsers(sub) -> None:
 
     p = sub.add_parser("choose", help="a site trial: per scenario, the candidate rule with the best R_inf in a "
                                       "trial evaluation (evaluate --seed 100000 --runs K)")
-    p.add_argument("trial", help="JSON of evaluate --json on the trial seeds")
+    p.add_argument("trial", nargs="+", help="JSON of evaluate --json on the trial seeds (several: their policies "
+                                            "side by side, same scenarios, runs and seed)")
     p.add_argument("--candidates", required=True, help="comma-separated policy names of the trial, simplest "
                                                        "first (ties and unscored maps go to the first)")
     p.add_argument("--evaluation", nargs="+", metavar="JSON", help="evaluate --json results on other seeds: "

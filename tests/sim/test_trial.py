@@ -73,6 +73,15 @@ def test_the_command_chooses_on_a_real_trial_and_scores_it_elsewhere(tmp_path, c
     evaluation = json.loads((tmp_path / "eval.json").read_text())
     assert out["per_scenario"]["trial"] == evaluation["per_scenario"]["base"]
     assert "chosen: slow 0, base 2" in capsys.readouterr().out
+    # The candidates' trials may come in separate files (same scenarios, runs and seed).
+    both = json.loads((tmp_path / "trial.json").read_text())
+    for name in ("base", "slow"):
+        (tmp_path / f"{name}.json").write_text(json.dumps({**both, "per_scenario": {name: both["per_scenario"][name]}}))
+    assert main(["choose", str(tmp_path / "slow.json"), str(tmp_path / "base.json"), "--candidates", "slow,base"]) == 0
+    assert "chosen: slow 0, base 2" in capsys.readouterr().out
+    (tmp_path / "other.json").write_text(json.dumps({**both, "seed": 5}))
+    assert main(["choose", str(tmp_path / "trial.json"), str(tmp_path / "other.json"), "--candidates", "base"]) == 2
+    assert "differ in their scenarios, runs or seed" in capsys.readouterr().err
     assert main(["choose", str(tmp_path / "trial.json"), "--candidates", "base", "--evaluation",
                  str(tmp_path / "trial.json")]) == 2
     assert "overlap" in capsys.readouterr().err

@@ -373,7 +373,8 @@ def train(net: GRNN, train_scenarios: Sequence[Scenario], validation: Sequence[S
         phase(0, f"warm start ({config.init})")
         state = initial_state(net, train_scenarios, config)
     if evaluator is None:
-        evaluator = (GuardedEvaluator if config.guard_weight else InProcessEvaluator)(net, train_scenarios, config)
+        evaluator = (GuardedEvaluator(net, train_scenarios, config, population_fitness) if config.guard_weight
+                     else InProcessEvaluator(net, train_scenarios, config))
     val_worlds = Worlds(validation)
     if reference and not state.reference:
         phase(state.es.iteration, f"reference scores ({', '.join(references)})")

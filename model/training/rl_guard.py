@@ -18,7 +18,7 @@ which answers exactly as the static rule does.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import torch
 
@@ -74,10 +74,10 @@ class GuardedEvaluator:
     ``stats`` are over the candidates' episodes only.
     """
 
-    def __init__(self, net: GRNN, scenarios: Sequence[Scenario], config):
-        from model.training.rl import population_fitness
-
-        self.net, self.config, self._fitness = net, config, population_fitness
+    def __init__(self, net: GRNN, scenarios: Sequence[Scenario], config, fitness: Callable):
+        """``fitness``: :func:`model.training.rl.population_fitness`, passed in so that this module
+        does not import the loop that imports it."""
+        self.net, self.config, self._fitness = net, config, fitness
         self.scenarios = [with_horizon(s, config.horizon) for s in scenarios]
         self.worlds = Worlds(self.scenarios)
         self.guard = guard_vector(net, config.guard)

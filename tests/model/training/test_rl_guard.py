@@ -57,7 +57,7 @@ def test_a_guarded_iteration_rolls_the_guard_out_on_the_jobs_seeds_and_leans_on_
     state = initial_state(net, train_set, config)
     before = state.es
     job = job_for(config, 0, train_set, before.alpha)
-    evaluator = GuardedEvaluator(net, train_set, config)
+    evaluator = GuardedEvaluator(net, train_set, config, population_fitness)
     rewards, stats = evaluator(before, job)
     report = run_iteration(state, evaluator, train_set, config)
     guard = torch.tensor(report["guard_reward_per_scenario"], dtype=torch.float64)

@@ -6,6 +6,8 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
+from sim.trial import TRIAL_SEED
+
 _IN = ConfigDict(extra="forbid", allow_inf_nan=False)
 
 # Coordinates are bounded so that floor() and the path tables never see absurd magnitudes.
@@ -198,7 +200,7 @@ class TrialIn(BaseModel):
         min_length=1, max_length=4, description="policies to try, simplest first: 'baseline', 'expert' or model "
                                                 "ids; ties and maps where none is scored go to the first")
     runs: int = Field(4, ge=1, description="trial seeds per candidate (all candidates share them)")
-    seed: int = Field(100_000, ge=0, le=2**31 - 1, description="first trial seed; keep trial seeds apart from "
+    seed: int = Field(TRIAL_SEED, ge=0, le=2**31 - 1, description="first trial seed; keep trial seeds apart from "
                                                                "the seeds you judge the choice on")
     margin: float = Field(0.02, ge=0, le=1, description="a later candidate must beat the pick so far by more "
                                                         "than this mean R_inf")

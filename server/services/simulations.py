@@ -20,6 +20,7 @@ from server.services.models import ModelRegistry
 from server.settings import Settings
 from sim.episode import EpisodeConfig, rollout
 from sim.maps import Scenario
+from sim.metrics import SCORED
 from sim.trial import choose
 from sim.world import World
 
@@ -122,10 +123,12 @@ def run_trial(spec: Scenario, candidates: list[str], runs: int, seed: int, horiz
     trial = {"scenarios": [spec.name], "per_scenario": {n: {spec.name: [m.as_dict() for m in ms]}
                                                         for n, ms in episodes.items()}}
     chosen = choose(trial, candidates, margin)[spec.name]["chosen"]
+    def mean(xs):
+        return _finite(float(np.mean(xs))) if xs else None
+
     scores = []
     for name, ms in episodes.items():
-        scored = [m for m in ms if m.status == "scored"]
-        mean = (lambda xs: _finite(float(np.mean(xs))) if xs else None)
+        scored = [m for m in ms if m.status == SCORED]
         scores.append({"policy": name, "Rinf": mean([m.Rinf for m in scored]), "R0": mean([m.R0 for m in scored]),
                        "delivered_per_1k": float(np.mean([m.delivered_per_1k for m in ms])), "scored": len(scored)})
     return {"chosen": chosen, "scores": scores, "seeds": seeds, "steps": horizon, "margin": margin}

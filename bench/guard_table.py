@@ -12,20 +12,9 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
-import statistics
 from pathlib import Path
 
-from model.training.selection import FAMILY_MARGIN, behind
-
-
-def _family_means(per_scenario: list[dict], guard: list[dict]) -> dict[str, float]:
-    """Family → mean R_∞ over the family's scenarios the guard scores (NaN where one is unscored)."""
-    rows: dict[str, list[float]] = {}
-    for p, g in zip(per_scenario, guard, strict=True):
-        if math.isfinite(g["Rinf"]):
-            rows.setdefault(g["family"], []).append(p["Rinf"])
-    return {f: statistics.fmean(v) if all(math.isfinite(x) for x in v) else math.nan for f, v in sorted(rows.items())}
+from model.training.selection import FAMILY_MARGIN, behind, family_means
 
 
 def main() -> None:
@@ -37,7 +26,7 @@ def main() -> None:
     for run in args.runs:
         record = json.loads((run / "history.json").read_text())
         guard = record["reference"]["guard"]["per_scenario"]
-        g = _family_means(guard, guard)
+        g = family_means(guard, guard)
         if guard_means is not None and g != guard_means:
             raise SystemExit(f"{run}: its guard scores differ from the first run's; not the same episodes")
         guard_means = g
@@ -47,7 +36,7 @@ def main() -> None:
             print("| run | iteration | R_inf | " + " | ".join(g) + " | behind |")
         rows = []
         for v in record["validation"]:
-            mine = _family_means(v["per_scenario"], guard)
+            mine = family_means(v["per_scenario"], guard)
             late = behind(v["per_scenario"], guard)
             rows.append({"iteration": v["iteration"], "Rinf": v["Rinf"],
                          "minus_guard": {f: mine[f] - g[f] for f in g}, "behind": late})

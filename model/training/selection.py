@@ -48,26 +48,27 @@ def harmed(candidate: Sequence[dict], baseline: Sequence[dict], margin: float = 
     return out
 
 
-def behind(candidate: Sequence[dict], guard: Sequence[dict], margin: float = FAMILY_MARGIN) -> list[str]:
-    """Families (sorted) whose mean ``R_∞`` is more than ``margin`` below the guard rule's.
+def family_means(per_scenario: Sequence[dict], guard: Sequence[dict]) -> dict[str, float]:
+    """Family (sorted) → mean ``R_∞`` of ``per_scenario`` over the family's scenarios the guard
+    scores; NaN where one of them is unscored in ``per_scenario``.
 
     Args:
-        candidate, guard: one ``{"name", "family", "Rinf", ...}`` per validation scenario, same
+        per_scenario, guard: one ``{"name", "family", "Rinf", ...}`` per validation scenario, same
             order (a missing ``family`` counts as ``""``).
     """
-    _same_scenarios(candidate, guard)
-    pairs: dict[str, list[tuple[float, float]]] = {}
-    for c, g in zip(candidate, guard):
+    _same_scenarios(per_scenario, guard)
+    rows: dict[str, list[float]] = {}
+    for p, g in zip(per_scenario, guard):
         if math.isfinite(g["Rinf"]):
-            pairs.setdefault(g.get("family") or "", []).append((c["Rinf"], g["Rinf"]))
-    out = []
-    for family, rows in sorted(pairs.items()):
-        mine = [c for c, _ in rows]
-        if not all(math.isfinite(c) for c in mine):
-            out.append(family)
-        elif sum(mine) / len(mine) < sum(g for _, g in rows) / len(rows) - margin:
-            out.append(family)
-    return out
+            rows.setdefault(g.get("family") or "", []).append(p["Rinf"])
+    return {f: sum(v) / len(v) if all(math.isfinite(x) for x in v) else math.nan for f, v in sorted(rows.items())}
+
+
+def behind(candidate: Sequence[dict], guard: Sequence[dict], margin: float = FAMILY_MARGIN) -> list[str]:
+    """Families (sorted) whose mean ``R_∞`` is more than ``margin`` below the guard rule's
+    (:func:`family_means`; a family with a scenario the candidate leaves unscored is behind)."""
+    mine, theirs = family_means(candidate, guard), family_means(guard, guard)
+    return [f for f in mine if not mine[f] >= theirs[f] - margin]
 
 
 def select(validations: Sequence[dict], baseline: Sequence[dict] | None,

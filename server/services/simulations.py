@@ -15,6 +15,7 @@ import time
 import numpy as np
 
 from model import PolicyError, policy_for
+from model.policies import BUILTIN
 from server.errors import Invalid, TooLarge
 from server.services.models import ModelRegistry
 from server.settings import Settings
@@ -103,7 +104,7 @@ def check_trial(spec, candidates: list[str], runs: int, steps: int | None, setti
     if twice:
         raise Invalid([("candidates", f"each candidate once; repeated: {', '.join(twice)}")])
     for name in candidates:  # resolved by name only, before anything is simulated
-        if name not in ("baseline", "expert") and models.lookup(name) is None:
+        if name not in BUILTIN and models.lookup(name) is None:
             raise Invalid([("candidates", f"unknown policy {name!r}: 'baseline', 'expert' or a registered model id")])
     return horizon
 

@@ -138,9 +138,17 @@ def evaluate(
         summary["wall_s"] = wall[name]
         out["policies"][name] = summary
         out["per_scenario"][name] = {k: [m.as_dict() for m in v] for k, v in per[name].items()}
-    for family in family_order(out["scenario_families"].values()):
-        names = [s for s, f in out["scenario_families"].items() if f == family]
-        out["families"][family] = {p: summarise({s: per[p][s] for s in names}) for p in policies}
+    out["families"] = by_family(per, out["scenario_families"])
+    return out
+
+
+def by_family(per: dict[str, dict[str, list[EpisodeMetrics]]], families: dict[str, str]) -> dict:
+    """``{family: {policy: summary}}`` of ``per = {policy: {scenario: episodes}}``, families in
+    :func:`family_order`."""
+    out = {}
+    for family in family_order(families.values()):
+        names = [s for s, f in families.items() if f == family]
+        out[family] = {p: summarise({s: episodes[s] for s in names}) for p, episodes in per.items()}
     return out
 
 

@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
-from sim.evaluate import EvaluationError, family_order, summarise
+from sim.evaluate import EvaluationError, by_family, summarise
 from sim.metrics import EpisodeMetrics
 
 TRIAL_SEED = 100_000  # trial seeds start here: far from evaluation (0, 20,000) and validation seeds
@@ -83,9 +83,7 @@ def compose(evaluation: dict, trial: dict, choice: dict[str, dict], label: str) 
         per[scenario] = episodes
     metrics = {s: [EpisodeMetrics(**e) for e in eps] for s, eps in per.items()}
     families = evaluation["scenario_families"]
-    return {"policies": {label: summarise(metrics)},
-            "families": {f: {label: summarise({s: metrics[s] for s in metrics if families[s] == f})}
-                         for f in family_order(families.values())},
+    return {"policies": {label: summarise(metrics)}, "families": by_family({label: metrics}, families),
             "scenarios": list(evaluation["scenarios"]), "scenario_families": families,
             "runs": evaluation["runs"], "seed": evaluation["seed"], "per_scenario": {label: per},
             "choice": {s: choice[s]["chosen"] for s in evaluation["scenarios"]},
